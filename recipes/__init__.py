@@ -1,0 +1,1 @@
+"""Task recipes (shipped inside the wheel as ``hrlfd.recipes``)."""

@@ -1,0 +1,162 @@
+"""``hrlfd`` command line: train, eval, plot, demo.
+
+Bad input (unknown recipe, variant or key, impossible hyper-parameter, malformed demo) prints one line
+``hrlfd: error: …`` and exits with code 2, before any run directory is created.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+from types import ModuleType
+
+from hrlfd.errors import HrlfdError
+
+#: The one place that lists the recipes (module under ``hrlfd.recipes``, shipped from the top-level ``recipes/``).
+RECIPES: dict[str, str] = {"maze": "hrlfd.recipes.maze"}
+DEMO_TASKS = ("maze",)
+
+
+def recipe_module(name: str) -> ModuleType:
+    if name not in RECIPES:
+        raise HrlfdError(f"unknown recipe {name!r}; expected one of {', '.join(RECIPES)}")
+    return importlib.import_module(RECIPES[name])
+
+
+def _kv(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise HrlfdError(f"argument {item!r} is not of the form key=value")
+        key, value = item.split("=", 1)
+        out[key] = value
+    return out
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from hrlfd.config import parse_config
+
+    module = recipe_module(args.recipe)
+    cfg = parse_config(module.Config, args.overrides)
+    run_dir = module.train(cfg)
+    print(f"run_dir: {run_dir}")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from hrlfd.runs import load_config
+
+    cfg = load_config(Path(args.run_dir))
+    module = recipe_module(cfg.get("recipe", ""))
+    result = module.evaluate_run(Path(args.run_dir), episodes=args.episodes, seed=args.seed)
+    for key, value in result.items():
+        print(f"{key}: {value:.4f}")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from hrlfd.plots import plot_runs
+
+    for d in args.run_dirs:
+        if not (Path(d) / "metrics.csv").is_file():
+            raise HrlfdError(f"'{d}' is not a run directory (no metrics.csv)")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for path in plot_runs([Path(d) for d in args.run_dirs], out):
+        print(path)
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from hrlfd.data import demo as demos
+
+    if args.demo_cmd == "make":
+        if args.task not in DEMO_TASKS:
+            raise HrlfdError(f"unknown demo task {args.task!r}; expected one of {', '.join(DEMO_TASKS)}")
+        kv = _kv(args.options)
+        unknown = set(kv) - {"quality", "seed", "out"}
+        if unknown:
+            raise HrlfdError(
+                f"unknown demo option(s) {', '.join(sorted(unknown))}; expected quality, seed, out"
+            )
+        try:
+            quality, seed = int(kv.get("quality", "4")), int(kv.get("seed", "0"))
+        except ValueError:
+            raise HrlfdError("quality and seed must be integers") from None
+        from hrlfd.data.maze_demos import make_maze_demo
+
+        try:
+            demo = make_maze_demo(quality, seed=seed)
+        except ValueError as e:
+            raise HrlfdError(str(e).splitlines()[0]) from None
+        out = Path(kv.get("out", f"{args.task}_q{quality}.pt"))
+        demos.save_demo(demo, out)
+        print(demos.summarize_demo(demo))
+        print(f"demo: {out}")
+    elif args.demo_cmd == "import":
+        if args.task not in DEMO_TASKS:
+            raise HrlfdError(f"unknown demo task {args.task!r}; expected one of {', '.join(DEMO_TASKS)}")
+        demo = demos.import_authors_maze(args.states, args.actions, args.subgoals)
+        demos.save_demo(demo, args.out)
+        print(demos.summarize_demo(demo))
+        print(f"demo: {args.out}")
+    elif args.demo_cmd == "show":
+        demo = demos.load_demo(args.demo)
+        print(demos.summarize_demo(demo))
+        if args.png:
+            print(f"picture: {demos.draw_maze_demo(demo, args.png)}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hrlfd", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train", help="train a recipe: hrlfd train maze algo=rbrs seed=0 ...")
+    t.add_argument("recipe")
+    t.add_argument("overrides", nargs="*", help="key=value config overrides")
+    t.set_defaults(fn=cmd_train)
+    e = sub.add_parser("eval", help="evaluate a run's checkpoint")
+    e.add_argument("run_dir")
+    e.add_argument("--episodes", type=int, default=50)
+    e.add_argument("--seed", type=int, default=None)
+    e.set_defaults(fn=cmd_eval)
+    pl = sub.add_parser("plot", help="learning curves (mean, 95%% interval over seeds), heatmaps, paths")
+    pl.add_argument("run_dirs", nargs="+")
+    pl.add_argument("--out", default="plots")
+    pl.set_defaults(fn=cmd_plot)
+    d = sub.add_parser("demo", help="make, import or show demonstrations")
+    dsub = d.add_subparsers(dest="demo_cmd", required=True)
+    mk = dsub.add_parser("make", help="hrlfd demo make maze quality=4 [seed=0] [out=PATH]")
+    mk.add_argument("task")
+    mk.add_argument("options", nargs="*")
+    im = dsub.add_parser("import", help="import the authors' three-file NumPy format")
+    im.add_argument("task")
+    im.add_argument("--states", required=True)
+    im.add_argument("--actions", required=True)
+    im.add_argument("--subgoals", required=True)
+    im.add_argument("--out", required=True)
+    sh = dsub.add_parser("show", help="summary (and picture) of a demo")
+    sh.add_argument("demo")
+    sh.add_argument("--png", default=None)
+    d.set_defaults(fn=cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from hrlfd.data.demo import DemoError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except (HrlfdError, DemoError) as e:
+        print(f"hrlfd: error: {str(e).splitlines()[0] if str(e) else type(e).__name__}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hrlfd: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""Recipe configs: dataclasses with ``key=value`` overrides through OmegaConf (typed, unknown keys rejected)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, TypeVar
+
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from hrlfd.errors import HrlfdError
+
+T = TypeVar("T")
+
+#: Variant presets (paper §5.3): (η₂ adjacency, η₁ reachability, λ shaping). Explicit keys override them.
+ALGO_PRESETS: dict[str, dict[str, float]] = {
+    "hrl0": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0},
+    "hrac": {"eta_adjacency": 20.0, "eta_reachability": 0.0, "shaping": 0.0},
+    "hrl_rs": {"eta_adjacency": 0.0, "eta_reachability": 20.0, "shaping": 1.0},
+    "rbrs": {"eta_adjacency": 20.0, "eta_reachability": 20.0, "shaping": 1.0},
+}
+
+
+def parse_config(schema: type[T], overrides: list[str] | dict[str, Any] | None = None) -> T:
+    """Build ``schema`` from ``key=value`` strings (or a dict); errors become one-line :class:`HrlfdError`."""
+    base = OmegaConf.structured(schema)
+    try:
+        if isinstance(overrides, dict):
+            merged = OmegaConf.merge(base, OmegaConf.create(overrides))
+        else:
+            items = list(overrides or [])
+            for item in items:
+                if "=" not in item:
+                    raise HrlfdError(f"override {item!r} is not of the form key=value")
+            merged = OmegaConf.merge(base, OmegaConf.from_dotlist(items))
+        cfg = OmegaConf.to_object(merged)
+    except OmegaConfBaseException as e:
+        msg = str(e).splitlines()[0]
+        if "Key '" in msg and "not in" in msg:
+            key = msg.split("Key '")[1].split("'")[0]
+            known = ", ".join(f.name for f in dataclasses.fields(schema))
+            raise HrlfdError(f"unknown config key {key!r} (known keys: {known})") from None
+        key = getattr(e, "full_key", None)
+        raise HrlfdError(
+            f"bad value for config key {key!r}: {msg}" if key else f"bad config: {msg}"
+        ) from None
+    validate = getattr(cfg, "validate", None)
+    if validate is not None:
+        validate()
+    return cfg
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    return dataclasses.asdict(cfg)
+
+
+def apply_algo_preset(cfg: Any) -> None:
+    """Fill the coefficients left as None from the ``algo`` preset; reject unknown variants."""
+    if cfg.algo not in ALGO_PRESETS:
+        raise HrlfdError(f"unknown algo {cfg.algo!r}; expected one of {', '.join(ALGO_PRESETS)}")
+    for key, value in ALGO_PRESETS[cfg.algo].items():
+        if getattr(cfg, key) is None:
+            setattr(cfg, key, value)
+
+
+def require(cond: bool, message: str) -> None:
+    if not cond:
+        raise HrlfdError(message)

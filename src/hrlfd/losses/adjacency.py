@@ -1,0 +1,85 @@
+r"""The adjacency network's contrastive loss and the two hinge terms built on its embedding ψ.
+
+* :class:`AdjacencyLoss` (HRAC §2.4) trains ψ on pairs of visited cells labelled l = 1 when they are k-step
+  adjacent: :math:`L = \overline{l\,[d - \delta_+]_+} + \overline{(1-l)\,[\delta_- - d]_+}` with
+  :math:`d = \sqrt{\lVert\psi(x) - \psi(y)\rVert^2 + 10^{-12}}`, δ₊ = 1.0, δ₋ = 1.2.
+* :func:`adjacency_hinge`: HRAC's constraint on the manager, :math:`[\lVert\psi(\phi(s)) - \psi(\hat g)\rVert - \varepsilon_k]_+`.
+* :func:`reachability_hinge`: HRLfD-RbRS's m-step reachability to the demonstration,
+  :math:`H(\min_j \tilde d_{st}(\hat g, s^D_j), m)` with H(x, c) = [x/c − 1]₊ and
+  :math:`\tilde d_{st} = (k/\varepsilon_k)\lVert\Delta\psi\rVert`, i.e.
+  :math:`[\min_j \lVert\psi(\hat g) - \psi(\phi(s^D_j))\rVert / (c\,\varepsilon_k) - 1]_+` with c = m/k.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.utils import NestedKey
+from torch import nn
+from torchrl.objectives import LossModule
+
+
+def embedding_distance(psi_a: torch.Tensor, psi_b: torch.Tensor) -> torch.Tensor:
+    """:math:`\\sqrt{\\lVert\\psi_a - \\psi_b\\rVert^2 + 10^{-12}}` (differentiable at 0)."""
+    return ((psi_a - psi_b).square().sum(-1) + 1e-12).sqrt()
+
+
+def adjacency_hinge(psi_here: torch.Tensor, psi_goal: torch.Tensor, epsilon: float) -> torch.Tensor:
+    """Per-sample HRAC hinge [‖ψ(φ(s)) − ψ(ĝ)‖ − ε_k]₊ (zero for subgoals within k steps)."""
+    return torch.relu(embedding_distance(psi_here, psi_goal) - epsilon)
+
+
+def reachability_hinge(
+    psi_goal: torch.Tensor, psi_demo: torch.Tensor, epsilon: float, c: float
+) -> torch.Tensor:
+    """Per-sample [min_j ‖ψ(ĝ) − ψ(φ(s^D_j))‖ / (c·ε_k) − 1]₊: zero for subgoals within m = c·k steps of the demo.
+
+    ``psi_goal`` is (N, E), ``psi_demo`` (T, E); the nearest demo point is one ``cdist`` and a min.
+    """
+    d = torch.cdist(psi_goal, psi_demo).amin(-1)
+    return torch.relu(d / (c * epsilon) - 1.0)
+
+
+class AdjacencyLoss(LossModule):
+    """Contrastive loss of the adjacency network on labelled pairs (extends TorchRL's ``LossModule``).
+
+    Input keys (renamable with ``set_keys``): ``cell_a``, ``cell_b`` (goal-space points) and ``label`` (1 if the
+    two are k-step adjacent). Output: ``loss_adjacency`` and the mean embedding distance of positive and
+    negative pairs.
+    """
+
+    @dataclass
+    class _AcceptedKeys:
+        cell_a: NestedKey = "cell_a"
+        cell_b: NestedKey = "cell_b"
+        label: NestedKey = "label"
+
+    default_keys = _AcceptedKeys
+    out_keys = ["loss_adjacency", "adjacency_pos_dist", "adjacency_neg_dist"]
+
+    def __init__(
+        self, adjacency_network: nn.Module, *, margin_pos: float = 1.0, margin_neg: float = 1.2
+    ) -> None:
+        if margin_pos < 0 or margin_neg < margin_pos:
+            raise ValueError(f"need 0 ≤ margin_pos ≤ margin_neg, got {margin_pos}, {margin_neg}")
+        super().__init__()
+        self.adjacency_network = adjacency_network
+        self.margin_pos, self.margin_neg = margin_pos, margin_neg
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        pass
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys = self.tensor_keys
+        a, b = tensordict.get(keys.cell_a).float(), tensordict.get(keys.cell_b).float()
+        label = tensordict.get(keys.label).float().reshape(-1)
+        d = embedding_distance(self.adjacency_network(a), self.adjacency_network(b)).reshape(-1)
+        loss = (label * torch.relu(d - self.margin_pos)).mean() + (
+            (1 - label) * torch.relu(self.margin_neg - d)
+        ).mean()
+        dd = d.detach()
+        pos = (dd * label).sum() / label.sum().clamp_min(1)
+        neg = (dd * (1 - label)).sum() / (1 - label).sum().clamp_min(1)
+        return TensorDict(loss_adjacency=loss, adjacency_pos_dist=pos, adjacency_neg_dist=neg)

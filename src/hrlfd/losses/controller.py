@@ -1,0 +1,141 @@
+r"""The controller's losses with HRLfD-RbRS's potential-based similarity shaping.
+
+Shaping (paper §4.2, Ng et al. 1999 / Brys et al. 2015): with the similarity potential Φ of
+:class:`hrlfd.modules.SimilarityPotential`,
+
+.. math::
+    F^D_t = \gamma_l\,\Phi(s_{t+1}, g_{t+1}, a_{t+1}) - \Phi(s_t, g_t, a_t), \qquad
+    \tilde r^l_t = r^l_t + \lambda F^D_t,
+
+with Φ = 0 after the episode ends, so that :math:`\sum_t \gamma_l^t F^D_t = -\Phi(s_0, g_0, a_0)` over an
+episode: the optimal policy is unchanged (policy invariance) while the demo's triplets become dense guidance.
+
+:class:`ControllerA2CLoss` (discrete Maze, HRAC's A2C controller) adds λF^D to the intrinsic rewards before the
+k-segment returns are computed: :math:`G_t = \tilde r_t + \gamma_l G_{t+1}` inside a segment, truncated (no
+bootstrap) where the segment ends. A rollout cut that falls inside a segment bootstraps with V(s_T, g_T) and uses
+:math:`\mathbb E_{a\sim\pi}\Phi(s_T, g_T, a)` for the unknown next action.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
+from torchrl.objectives import A2CLoss
+
+from hrlfd.modules.similarity import SimilarityPotential
+
+
+class ControllerA2CLoss(A2CLoss):
+    """Extends TorchRL's :class:`~torchrl.objectives.A2CLoss`: segment-truncated returns of the intrinsic reward
+    plus λ·F^D. Works on collector batches ``[..., T]`` (time last). Extra outputs: ``shaping_reward`` (mean λF),
+    ``demo_potential`` (mean Φ), ``intrinsic_return`` (mean G_t).
+    """
+
+    @dataclass
+    class _AcceptedKeys(A2CLoss._AcceptedKeys):
+        observation: NestedKey = "observation"
+        subgoal: NestedKey = "subgoal"
+        segment_end: NestedKey = "replan"
+        intrinsic_reward: NestedKey = "intrinsic_reward"
+
+    default_keys = _AcceptedKeys
+
+    def __init__(
+        self,
+        actor_network,
+        critic_network,
+        *,
+        gamma: float = 0.99,
+        potential: SimilarityPotential | None = None,
+        shaping_coef: float = 0.0,
+        **a2c_kwargs,
+    ) -> None:
+        if not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+        if shaping_coef < 0:
+            raise ValueError(f"shaping_coef (λ) must be ≥ 0, got {shaping_coef}")
+        if shaping_coef > 0 and potential is None:
+            raise ValueError("similarity shaping (λ > 0) needs a demonstration potential")
+        a2c_kwargs.setdefault("entropy_coeff", 0.01)
+        a2c_kwargs.setdefault("critic_coeff", 1.0)
+        a2c_kwargs.setdefault("loss_critic_type", "l2")
+        super().__init__(actor_network, critic_network, **a2c_kwargs)
+        self.gamma, self.shaping_coef = gamma, float(shaping_coef)
+        self.potential = potential
+
+    def _critic_value(self, observation: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:
+        keys = self.tensor_keys
+        td = self._bare(observation, subgoal)
+        with torch.no_grad(), self.critic_network_params.to_module(self.critic_network):
+            return self.critic_network(td).get(keys.value)
+
+    def _bare(self, observation: torch.Tensor, subgoal: torch.Tensor) -> TensorDictBase:
+        from tensordict import TensorDict
+
+        keys = self.tensor_keys
+        return TensorDict(
+            {keys.observation: observation, keys.subgoal: subgoal}, batch_size=observation.shape[:-1]
+        )
+
+    def _action_probs(self, observation: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:
+        td = self._bare(observation, subgoal)
+        with torch.no_grad(), self.actor_network_params.to_module(self.actor_network):
+            dist = self.actor_network.get_dist(td)
+        return dist.probs
+
+    def demo_potential(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """Φ(s_t, g_t, a_t) for every row, shape ``[..., T]``."""
+        keys = self.tensor_keys
+        return self.potential(
+            tensordict.get(keys.observation), tensordict.get(keys.subgoal), tensordict.get(keys.action)
+        )
+
+    def shaping_reward(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """F^D_t = γΦ(s_{t+1}, g_{t+1}, a_{t+1}) − Φ(s_t, g_t, a_t), shape ``[..., T, 1]`` (unweighted)."""
+        keys = self.tensor_keys
+        phi = self.demo_potential(tensordict)
+        nxt = tensordict.get("next")
+        s_T, g_T = nxt.get(keys.observation)[..., -1, :], nxt.get(keys.subgoal)[..., -1, :]
+        if self.potential.discrete:
+            phi_T = self.potential.expected(s_T, g_T, self._action_probs(s_T, g_T))
+        else:
+            phi_T = torch.zeros_like(phi[..., -1])
+        phi_next = torch.cat([phi[..., 1:], phi_T.unsqueeze(-1)], dim=-1)
+        done = nxt.get(keys.done).squeeze(-1)
+        phi_next = torch.where(done, torch.zeros_like(phi_next), phi_next)
+        return (self.gamma * phi_next - phi).unsqueeze(-1)
+
+    def segment_returns(self, tensordict: TensorDictBase, rewards: torch.Tensor) -> torch.Tensor:
+        """G_t = r_t + γ(1 − end_t)G_{t+1} over the time dim; a cut inside a segment bootstraps with V."""
+        keys = self.tensor_keys
+        nxt = tensordict.get("next")
+        end = nxt.get(keys.segment_end).to(rewards.dtype)
+        v_T = self._critic_value(nxt.get(keys.observation)[..., -1, :], nxt.get(keys.subgoal)[..., -1, :])
+        g = v_T * (1 - end[..., -1, :])
+        out = torch.empty_like(rewards)
+        for t in range(rewards.shape[-2] - 1, -1, -1):
+            g = rewards[..., t, :] + self.gamma * (1 - end[..., t, :]) * g
+            out[..., t, :] = g
+        return out
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys = self.tensor_keys
+        td = tensordict.clone(False)
+        r = td.get(("next", keys.intrinsic_reward)).float()
+        shaping = torch.zeros_like(r)
+        phi_mean = r.new_zeros(())
+        if self.shaping_coef > 0:
+            shaping = self.shaping_coef * self.shaping_reward(td)
+            phi_mean = self.demo_potential(td).mean()
+        returns = self.segment_returns(td, r + shaping)
+        value = self._critic_value(td.get(keys.observation), td.get(keys.subgoal))
+        td.set(keys.value_target, returns)
+        td.set(keys.advantage, returns - value)
+        out = super().forward(td)
+        out.set("shaping_reward", shaping.mean().detach())
+        out.set("demo_potential", phi_mean.detach())
+        out.set("intrinsic_return", returns.mean().detach())
+        return out

@@ -1,0 +1,55 @@
+"""Networks of HRAC (``hrac/models.py``, ``discrete/model.py``), built from TorchRL's ``MLP``."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torchrl.modules import MLP
+
+
+def mlp(in_features: int, out_features: int, hidden: int = 300, depth: int = 2) -> MLP:
+    """``Linear(in, h)–ReLU–…–Linear(h, out)`` with ``depth`` hidden layers (TorchRL ``MLP`` concatenates inputs)."""
+    return MLP(
+        in_features=in_features,
+        out_features=out_features,
+        num_cells=[hidden] * depth,
+        activation_class=nn.ReLU,
+    )
+
+
+class ScaledSquash(nn.Module):
+    """``low + (high − low)·sigmoid(x)`` (absolute goals) or ``scale·tanh(x)`` (relative goals).
+
+    HRAC's manager heads: the Maze manager outputs absolute (row, col) subgoals in ``[0, 13]×[0, 17]`` through a
+    sigmoid; the Ant manager outputs relative subgoals in ``±10`` through a tanh.
+    """
+
+    def __init__(self, net: nn.Module, low: torch.Tensor, high: torch.Tensor, kind: str = "sigmoid") -> None:
+        super().__init__()
+        if kind not in ("sigmoid", "tanh"):
+            raise ValueError(f"unknown squash {kind!r}")
+        self.net, self.kind = net, kind
+        self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
+        self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        x = self.net(*inputs)
+        if self.kind == "sigmoid":
+            return self.low + (self.high - self.low) * torch.sigmoid(x)
+        return (self.low + self.high) / 2 + (self.high - self.low) / 2 * torch.tanh(x)
+
+
+class AdjacencyNetwork(nn.Module):
+    r"""HRAC's ANet ψ: goal space → embedding, :math:`\tilde d_{st}(a, b) \approx (k/\varepsilon_k)\lVert\psi(a)-\psi(b)\rVert`.
+
+    ``Linear(2,128)–ReLU–Linear(128,128)–ReLU–Linear(128,128)–ReLU–Linear(128,32)``.
+    """
+
+    def __init__(self, goal_dim: int = 2, hidden: int = 128, embedding: int = 32) -> None:
+        super().__init__()
+        self.net = MLP(
+            in_features=goal_dim, out_features=embedding, num_cells=[hidden] * 3, activation_class=nn.ReLU
+        )
+
+    def forward(self, goal: torch.Tensor) -> torch.Tensor:
+        return self.net(goal)

@@ -1,0 +1,235 @@
+import pytest
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from hrlfd.losses.adjacency import AdjacencyLoss, adjacency_hinge, reachability_hinge
+from hrlfd.losses.controller import ControllerA2CLoss
+from hrlfd.losses.manager import ManagerLoss
+from hrlfd.losses.td3 import GoalTD3Loss
+from hrlfd.modules.networks import ScaledSquash, mlp
+from hrlfd.modules.similarity import SimilarityPotential
+
+
+def test_adjacency_hinge_zero_inside_positive_outside():
+    here = torch.zeros(3, 4)
+    goal = torch.tensor([[0.5, 0, 0, 0], [1.1, 0, 0, 0], [3.0, 0, 0, 0]])
+    h = adjacency_hinge(here, goal, epsilon=1.1)
+    assert h[0] == 0 and h[1].abs() < 1e-5
+    torch.testing.assert_close(h[2], torch.tensor(1.9))
+
+
+def test_reachability_hinge_uses_nearest_demo_point_and_margin():
+    demo = torch.tensor([[0.0, 0.0], [10.0, 0.0]])
+    goal = torch.tensor([[9.5, 0.0], [5.0, 0.0], [10.0, 2.2]])
+    h = reachability_hinge(goal, demo, epsilon=1.1, c=1.0)
+    assert h[0] == 0  # within m = c·k steps of the nearest demo point
+    torch.testing.assert_close(h[1], torch.tensor(5.0 / 1.1 - 1))
+    torch.testing.assert_close(h[2], torch.tensor(2.2 / 1.1 - 1), atol=1e-5, rtol=0)
+    # a wider reachable region (c = 2, i.e. m = 2k) forgives more
+    assert reachability_hinge(goal, demo, epsilon=1.1, c=2.0)[2] == 0
+
+
+class _Identity(nn.Module):
+    def forward(self, x):
+        return x
+
+
+def test_adjacency_loss_matches_formula():
+    loss = AdjacencyLoss(_Identity(), margin_pos=1.0, margin_neg=1.2)
+    td = TensorDict(
+        cell_a=torch.zeros(4, 2),
+        cell_b=torch.tensor([[0.5, 0], [3.0, 0], [0.2, 0], [5.0, 0]]),
+        label=torch.tensor([1.0, 1.0, 0.0, 0.0]),
+        batch_size=[4],
+    )
+    out = loss(td)
+    # positives: [0.5-1]+=0, [3-1]+=2 ; negatives: [1.2-0.2]+=1, [1.2-5]+=0 ; each averaged over the batch
+    torch.testing.assert_close(out["loss_adjacency"], torch.tensor(2 / 4 + 1 / 4), atol=1e-5, rtol=0)
+
+
+def test_similarity_potential_values():
+    demo_s = torch.tensor([[1.0, 1.0], [5.0, 5.0]])
+    demo_g = torch.tensor([[3.0, 3.0], [7.0, 7.0]])
+    demo_a = torch.tensor([0, 2])
+    pot = SimilarityPotential(demo_s, demo_g, demo_a, sigma_s=1.0, sigma_g=1.0, subgoal_weight=2.0)
+    s = torch.tensor([[1.0, 1.0], [1.0, 1.0], [2.0, 1.0]])
+    g = torch.tensor([[3.0, 3.0], [3.0, 3.0], [3.0, 3.0]])
+    a = torch.tensor([0, 1, 0])
+    phi = pot(s, g, a)
+    torch.testing.assert_close(phi[0], torch.tensor(1.0))  # identical triplet
+    assert phi[1] == 0  # no demo triplet with that action
+    torch.testing.assert_close(phi[2], torch.exp(torch.tensor(-0.5)))
+    no_actions = SimilarityPotential(demo_s, demo_g, None)
+    assert no_actions(s, g, None)[1] == 1.0  # state/subgoal-only demos ignore actions
+    cont = SimilarityPotential(demo_s, demo_g, torch.tensor([[0.0], [1.0]]), sigma_a=1.0)
+    torch.testing.assert_close(cont(s[:1], g[:1], torch.tensor([[1.0]])), torch.exp(torch.tensor([-0.5])))
+
+
+def _a2c(potential=None, coef=0.0, gamma=0.9):
+    from tensordict.nn import TensorDictModule
+    from torchrl.modules import ProbabilisticActor, ValueOperator
+
+    actor = ProbabilisticActor(
+        TensorDictModule(mlp(4, 4, 16), ["observation", "subgoal"], ["logits"]),
+        in_keys=["logits"],
+        out_keys=["action"],
+        distribution_class=torch.distributions.Categorical,
+        return_log_prob=True,
+    )
+    critic = ValueOperator(mlp(4, 1, 16), in_keys=["observation", "subgoal"])
+    return ControllerA2CLoss(actor, critic, gamma=gamma, potential=potential, shaping_coef=coef)
+
+
+def _episode(T=12, k=4, done_last=True):
+    torch.manual_seed(1)
+    obs = torch.randint(0, 10, (1, T, 2)).float()
+    nxt_obs = torch.cat([obs[:, 1:], obs[:, -1:]], 1)
+    sub = torch.randint(0, 10, (1, T, 2)).float()
+    end = torch.zeros(1, T, 1, dtype=torch.bool)
+    end[:, k - 1 :: k] = True
+    done = torch.zeros(1, T, 1, dtype=torch.bool)
+    done[:, -1] = done_last
+    end |= done
+    return TensorDict(
+        {
+            "observation": obs,
+            "subgoal": sub,
+            "action": torch.randint(0, 4, (1, T)),
+            ("next", "observation"): nxt_obs,
+            ("next", "subgoal"): sub,
+            ("next", "replan"): end,
+            ("next", "done"): done,
+            ("next", "terminated"): done,
+            ("next", "intrinsic_reward"): torch.rand(1, T, 1),
+        },
+        batch_size=[1, T],
+    )
+
+
+def test_shaping_telescopes_over_an_episode():
+    td = _episode()
+    pot = SimilarityPotential(
+        td["observation"][0], td["subgoal"][0], td["action"][0], sigma_s=3.0, sigma_g=3.0
+    )
+    loss = _a2c(pot, 1.0, gamma=0.9)
+    F = loss.shaping_reward(td).squeeze(-1)[0]
+    phi0 = loss.demo_potential(td)[0, 0]
+    disc = 0.9 ** torch.arange(F.shape[0]).float()
+    torch.testing.assert_close((disc * F).sum(), -phi0, atol=1e-5, rtol=0)
+
+
+def test_segment_returns_truncate_at_segment_ends():
+    td = _episode(T=8, k=4)
+    loss = _a2c(gamma=0.5)
+    r = td["next", "intrinsic_reward"]
+    G = loss.segment_returns(td, r)[0, :, 0]
+    rr = r[0, :, 0]
+    torch.testing.assert_close(G[3], rr[3])  # last step of the first segment: no bootstrap
+    torch.testing.assert_close(G[0], rr[0] + 0.5 * rr[1] + 0.25 * rr[2] + 0.125 * rr[3])
+    out = loss(td)
+    assert {"loss_objective", "loss_critic", "loss_entropy", "shaping_reward"} <= set(out.keys())
+
+
+def test_shaping_needs_a_potential():
+    with pytest.raises(ValueError):
+        _a2c(None, 1.0)
+
+
+def _manager(eta_adj=20.0, eta_reach=20.0, demo=True):
+    actor = ScaledSquash(mlp(2, 2, 16), torch.zeros(2), torch.tensor([13.0, 17.0]), "sigmoid")
+    critics = [mlp(4, 1, 16), mlp(4, 1, 16)]
+    anet = nn.Linear(2, 2)  # ψ(x) = 2x: embedding distances of a few cells exceed ε_k
+    with torch.no_grad():
+        anet.weight.copy_(2 * torch.eye(2))
+        anet.bias.zero_()
+    loss = ManagerLoss(
+        actor,
+        critics,
+        adjacency_network=anet,
+        demo_goals=torch.tensor([[11.0, 1.0], [10.0, 5.0]]) if demo else None,
+        eta_adjacency=eta_adj,
+        eta_reachability=eta_reach,
+        input_keys=["observation"],
+        action_low=torch.zeros(2),
+        action_high=torch.tensor([13.0, 17.0]),
+        policy_noise=0.0,
+        loss_function="l2",
+    )
+    return loss, anet
+
+
+def _hl_batch(n=16):
+    return TensorDict(
+        {
+            "observation": torch.rand(n, 2) * 10,
+            "action": torch.rand(n, 2) * 10,
+            ("next", "observation"): torch.rand(n, 2) * 10,
+            ("next", "reward"): torch.rand(n, 1),
+            ("next", "terminated"): torch.zeros(n, 1, dtype=torch.bool),
+        },
+        batch_size=[n],
+    )
+
+
+def test_manager_hinges_reach_actor_not_adjacency_net():
+    loss, anet = _manager()
+    td = _hl_batch()
+    a_loss, meta = loss.actor_loss(td)
+    a_loss.backward()
+    assert all(p.grad is None for p in anet.parameters())
+    assert all(p.grad is None for p in loss.critics.parameters())
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in loss.actor.parameters())
+    assert meta["adjacency_hinge"] > 0 and meta["reachability_hinge"] > 0
+    torch.testing.assert_close(meta["loss_reachability_hinge"], 20 * meta["reachability_hinge"])
+    off, _ = _manager(0.0, 0.0, demo=False)
+    _, meta0 = off.actor_loss(td)
+    assert meta0["adjacency_hinge"] == 0 and meta0["reachability_hinge"] == 0
+
+
+def test_reachability_needs_demo():
+    with pytest.raises(ValueError):
+        _manager(20.0, 20.0, demo=False)
+
+
+class _ConstQ(nn.Module):
+    def __init__(self, value):
+        super().__init__()
+        self.value = value
+        self.w = nn.Parameter(torch.zeros(1))
+
+    def forward(self, *xs):
+        return torch.full((*xs[0].shape[:-1], 1), self.value) + 0 * self.w
+
+
+def test_td3_target_uses_min_of_twin_critics_and_terminal_mask():
+    actor = nn.Linear(2, 2)
+    loss = GoalTD3Loss(
+        actor,
+        [_ConstQ(3.0), _ConstQ(5.0)],
+        input_keys=["observation"],
+        action_low=-torch.ones(2),
+        action_high=torch.ones(2),
+        gamma=0.5,
+        policy_noise=0.0,
+    )
+    td = _hl_batch(2)
+    td["next", "terminated"] = torch.tensor([[False], [True]])
+    y = loss.target_value(td, td["next", "reward"])
+    torch.testing.assert_close(y, td["next", "reward"] + torch.tensor([[1.5], [0.0]]))
+
+
+def test_polyak_update():
+    actor = nn.Linear(2, 2)
+    loss = GoalTD3Loss(
+        actor,
+        [mlp(4, 1, 8), mlp(4, 1, 8)],
+        input_keys=["observation"],
+        action_low=-torch.ones(2),
+        action_high=torch.ones(2),
+    )
+    before = loss.actor_target.weight.clone()
+    with torch.no_grad():
+        actor.weight.add_(1.0)
+    loss.update_targets(0.1)
+    torch.testing.assert_close(loss.actor_target.weight, before + 0.1 * (actor.weight - before))
