@@ -35,7 +35,7 @@ from hrlfd.losses.adjacency import AdjacencyLoss, embedding_distance
 from hrlfd.losses.controller import ControllerA2CLoss
 from hrlfd.losses.manager import ManagerLoss
 from hrlfd.modules.hierarchical import ManagerStep
-from hrlfd.modules.networks import AdjacencyNetwork, ScaledSquash, mlp
+from hrlfd.modules.networks import AdjacencyNetwork, GoalConditionedInput, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
 from hrlfd.run_logging import LOGGERS, RunLogger
 from hrlfd.runs import DEVICES, atomic_save, create_run_dir, resolve_device, save_config, seed_everything
@@ -87,7 +87,7 @@ class Config:
     man_updates_per_transition: float = 1.0
     warmup_transitions: int = 5_000  # uniform subgoals, no training, until the HL buffer holds this many
     # controller (A2C)
-    ctrl_lr: float = 1e-4
+    ctrl_lr: float = 1e-3  # HRAC: 1e-4 with raw inputs; see README
     ctrl_gamma: float = 0.99
     ctrl_entropy: float = 0.01
     ctrl_updates_per_batch: int = 1
@@ -101,6 +101,8 @@ class Config:
     adj_margin_pos: float = 1.0
     adj_margin_neg: float = 1.2
     hidden: int = 300
+    scaled_inputs: bool = True  # networks see coordinates / (grid size / 2); False = HRAC's raw inputs
+    ctrl_goal_offset: bool = True  # the controller sees g − s instead of g; False = HRAC's input
     # evaluation
     eval_every: int = 10_000
     eval_episodes: int = 50
@@ -180,9 +182,14 @@ def make_agent(cfg: Config, device: torch.device) -> SimpleNamespace:
     """Manager actor/critics, controller actor/critic, adjacency network and the two hierarchical policies."""
     low, high = torch.zeros(2), torch.tensor(MAZE_SHAPE, dtype=torch.float32)
     h = cfg.hidden
-    manager = TensorDictModule(ScaledSquash(mlp(2, 2, h), low, high, "sigmoid"), ["observation"], ["action"])
-    man_critics = [mlp(4, 1, h) for _ in range(2)]
-    logits = TensorDictModule(mlp(4, 4, h), in_keys=["observation", "subgoal"], out_keys=["logits"])
+    scale = high / 2 if cfg.scaled_inputs else torch.ones(2)
+    manager = TensorDictModule(
+        ScaledSquash(ScaledInput(mlp(2, 2, h), scale, 1), low, high, "sigmoid"), ["observation"], ["action"]
+    )
+    man_critics = [ScaledInput(mlp(4, 1, h), scale, 2) for _ in range(2)]
+    ctrl_net = GoalConditionedInput(mlp(4, 4, h), scale, offset=cfg.ctrl_goal_offset)
+    ctrl_value = GoalConditionedInput(mlp(4, 1, h), scale, offset=cfg.ctrl_goal_offset)
+    logits = TensorDictModule(ctrl_net, in_keys=["observation", "subgoal"], out_keys=["logits"])
     controller = ProbabilisticActor(
         logits,
         in_keys=["logits"],
@@ -190,7 +197,7 @@ def make_agent(cfg: Config, device: torch.device) -> SimpleNamespace:
         distribution_class=torch.distributions.Categorical,
         return_log_prob=True,
     )
-    ctrl_critic = ValueOperator(mlp(4, 1, h), in_keys=["observation", "subgoal"])
+    ctrl_critic = ValueOperator(ctrl_value, in_keys=["observation", "subgoal"])
     anet = AdjacencyNetwork(2)
     gate = ManagerStep(
         manager,

@@ -10,9 +10,19 @@ import pytest
 from hrlfd.cli import main
 
 TINY = [
-    "frames=2400", "adj_init_frames=800", "adj_init_epochs=2", "adj_retrain_frames=1200", "adj_epochs=1",
-    "warmup_transitions=40", "eval_every=800", "eval_episodes=4", "hidden=32", "num_envs=4", "rollout_len=20",
-    "progress=false", "man_buffer=500",
+    "frames=2400",
+    "adj_init_frames=800",
+    "adj_init_epochs=2",
+    "adj_retrain_frames=1200",
+    "adj_epochs=1",
+    "warmup_transitions=40",
+    "eval_every=800",
+    "eval_episodes=4",
+    "hidden=32",
+    "num_envs=4",
+    "rollout_len=20",
+    "progress=false",
+    "man_buffer=500",
 ]
 
 
@@ -30,7 +40,7 @@ def test_every_variant_trains_and_writes_its_run_dir(tmp_path, capsys, algo):
     run_dir = _train(tmp_path, capsys, f"algo={algo}", demo, "logger=none")
     for name in ("config.yaml", "metrics.csv", "checkpoint.pt", "curve.png", "visits.pt", "eval_paths.pt"):
         assert (run_dir / name).is_file(), name
-    rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
+    rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
     assert len(rows) >= 2
     assert [int(r["frames"]) for r in rows] == sorted(int(r["frames"]) for r in rows)
     assert {"frames", "wall_s", "eval_reward", "eval_success", "adjacency_accuracy"} <= set(rows[0])
@@ -104,9 +114,19 @@ def test_bad_demo_files(tmp_path, capsys):
     cases["nan"] = nan
     for name, demo in cases.items():
         path = tmp_path / f"{name}.pt"
-        torch.save({"format": "hrlfd-demo", "version": 1, "env_id": demo.env_id, "subgoal_kind": demo.subgoal_kind,
-                    "states": demo.states, "subgoals": demo.subgoals, "actions": demo.actions,
-                    "metadata": demo.metadata}, path)
+        torch.save(
+            {
+                "format": "hrlfd-demo",
+                "version": 1,
+                "env_id": demo.env_id,
+                "subgoal_kind": demo.subgoal_kind,
+                "states": demo.states,
+                "subgoals": demo.subgoals,
+                "actions": demo.actions,
+                "metadata": demo.metadata,
+            },
+            path,
+        )
         run_dir = tmp_path / f"run_{name}"
         assert main(["train", "maze", f"demo={path}", f"run_dir={run_dir}", "logger=none"]) == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
@@ -138,8 +158,19 @@ def test_demo_make_and_import(tmp_path, capsys):
     np.save(tmp_path / "s.npy", demo.states.numpy().astype(np.int64))
     np.save(tmp_path / "a.npy", demo.actions.numpy().astype(np.int64))
     np.save(tmp_path / "g.npy", demo.subgoals.numpy().astype(np.float32)[:, None, :])
-    args = ["demo", "import", "maze", "--states", str(tmp_path / "s.npy"), "--actions", str(tmp_path / "a.npy"),
-            "--subgoals", str(tmp_path / "g.npy"), "--out", str(tmp_path / "imp.pt")]
+    args = [
+        "demo",
+        "import",
+        "maze",
+        "--states",
+        str(tmp_path / "s.npy"),
+        "--actions",
+        str(tmp_path / "a.npy"),
+        "--subgoals",
+        str(tmp_path / "g.npy"),
+        "--out",
+        str(tmp_path / "imp.pt"),
+    ]
     assert main(args) == 0
     assert load_demo(tmp_path / "imp.pt").states.shape == demo.states.shape
     np.save(tmp_path / "a.npy", np.zeros((3, 2), dtype=np.int64))
@@ -149,6 +180,9 @@ def test_demo_make_and_import(tmp_path, capsys):
 def test_console_script_entry_point(tmp_path):
     """The installed ``hrlfd`` command (a subprocess, like a user's shell)."""
     res = subprocess.run(
-        [sys.executable, "-m", "hrlfd.cli", "train", "maze", "k=0"], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "hrlfd.cli", "train", "maze", "k=0"],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert res.returncode == 2 and res.stderr.strip().splitlines() == ["hrlfd: error: k must be ≥ 1, got 0"]

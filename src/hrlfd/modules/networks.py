@@ -53,3 +53,34 @@ class AdjacencyNetwork(nn.Module):
 
     def forward(self, goal: torch.Tensor) -> torch.Tensor:
         return self.net(goal)
+
+
+class GoalConditionedInput(nn.Module):
+    r"""Feeds ``net`` with scaled inputs: ``[s/σ, (g − φ(s))/σ]`` for absolute subgoals (or ``[s/σ, g/σ]``).
+
+    A representation choice on top of HRAC's networks: the controller sees where its subgoal lies *relative to*
+    itself, which a ReLU MLP otherwise has to learn from two absolute coordinates; σ keeps inputs near unit scale.
+    """
+
+    def __init__(self, net: nn.Module, scale: torch.Tensor | float, *, offset: bool = True, goal_dim: int = 2) -> None:
+        super().__init__()
+        self.net, self.offset, self.goal_dim = net, offset, goal_dim
+        self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
+
+    def forward(self, observation: torch.Tensor, subgoal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
+        s = observation.float()
+        g = subgoal - s[..., : self.goal_dim] if self.offset else subgoal
+        return self.net(s / self.scale, g / self.scale, *rest)
+
+
+class ScaledInput(nn.Module):
+    """``net(x₁/σ, x₂/σ, …)`` for the float inputs named in ``scaled`` (the others pass through)."""
+
+    def __init__(self, net: nn.Module, scale: torch.Tensor | float, n_scaled: int) -> None:
+        super().__init__()
+        self.net, self.n_scaled = net, n_scaled
+        self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        xs = [x.float() / self.scale if i < self.n_scaled else x for i, x in enumerate(inputs)]
+        return self.net(*xs)

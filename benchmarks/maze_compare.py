@@ -1,0 +1,130 @@
+"""Maze benchmark: variants × demo qualities × seeds; frames-to-5.5, wall time, stability, final reward.
+
+Prints a table (and writes ``table.md`` plus the paper-style figures into ``--out``). It asserts nothing: it
+measures. Each run is a real ``hrlfd train maze`` in a subprocess (one core each; ``--jobs`` in parallel).
+
+    python benchmarks/maze_compare.py --algos rbrs hrac --qualities 4 --seeds 0 1 2 3 4 --frames 500000
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import statistics
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+THRESHOLD = 5.5
+
+
+def run_one(out: Path, algo: str, quality: int | None, seed: int, frames: int, extra: list[str]) -> Path:
+    name = f"{algo}-q{quality}-s{seed}" if quality else f"{algo}-s{seed}"
+    run_dir = out / "runs" / name
+    if (run_dir / "checkpoint.pt").is_file():
+        return run_dir
+    demo = f"demo=maze_q{quality}" if quality else "demo=null"
+    cmd = [
+        sys.executable,
+        "-m",
+        "hrlfd.cli",
+        "train",
+        "maze",
+        f"algo={algo}",
+        demo,
+        f"seed={seed}",
+        f"frames={frames}",
+        "logger=none",
+        "progress=false",
+        f"run_dir={run_dir}",
+        *extra,
+    ]
+    if run_dir.exists():
+        import shutil
+
+        shutil.rmtree(run_dir)
+    t = time.perf_counter()
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    print(f"{name}: exit {res.returncode} in {time.perf_counter() - t:.0f} s", flush=True)
+    if res.returncode != 0:
+        print(res.stderr[-2000:], file=sys.stderr)
+    return run_dir
+
+
+def summarize(run_dir: Path) -> dict[str, float]:
+    rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
+    frames = [int(r["frames"]) for r in rows]
+    reward = [float(r["eval_reward"]) for r in rows]
+    wall = [float(r["wall_s"]) for r in rows]
+    hit = next((i for i, r in enumerate(reward) if r >= THRESHOLD), None)
+    after = reward[hit + 1 :] if hit is not None else []
+    steps = [float(r["eval_success_steps"]) for r in rows if r.get("eval_success_steps") not in ("", "nan")]
+    return {
+        "frames_to_5.5": frames[hit] if hit is not None else math.nan,
+        "wall_to_5.5": wall[hit] if hit is not None else math.nan,
+        "stable_frac": (sum(r >= 5.0 for r in after) / len(after)) if after else math.nan,
+        "final_reward": reward[-1],
+        "final_success_steps": steps[-1] if steps else math.nan,
+    }
+
+
+def median_ci(xs: list[float]) -> str:
+    ok = sorted(x for x in xs if not math.isnan(x))
+    if not ok:
+        return "not reached"
+    med = statistics.median(ok)
+    missing = len(xs) - len(ok)
+    return f"{med:.0f} [{ok[0]:.0f}, {ok[-1]:.0f}]" + (f" ({missing} not reached)" if missing else "")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--algos", nargs="+", default=["hrl0", "hrac", "hrl_rs", "rbrs"])
+    p.add_argument("--qualities", nargs="+", type=int, default=[3, 4, 5])
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    p.add_argument("--frames", type=int, default=500_000)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--out", type=Path, default=Path("benchmarks/out/maze_compare"))
+    p.add_argument("extra", nargs="*", help="key=value overrides passed to every run")
+    a = p.parse_args()
+    jobs = []
+    for algo in a.algos:
+        qualities = [None] if algo in ("hrl0", "hrac") else a.qualities
+        for q in qualities:
+            for s in a.seeds:
+                jobs.append((algo, q, s))
+    with ThreadPoolExecutor(a.jobs) as pool:
+        dirs = list(pool.map(lambda j: run_one(a.out, *j, a.frames, a.extra), jobs))
+    groups: dict[str, list[dict[str, float]]] = {}
+    for (algo, q, _), d in zip(jobs, dirs):
+        if (d / "metrics.csv").is_file():
+            groups.setdefault(f"{algo}" + (f" q{q}" if q else ""), []).append(summarize(d))
+    lines = [
+        "| variant | seeds | frames to 5.5 (median [min, max]) | wall s to 5.5 | stable ≥5.0 after | final reward | "
+        "final steps to goal |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for g, rs in groups.items():
+        stable = [r["stable_frac"] for r in rs if not math.isnan(r["stable_frac"])]
+        lines.append(
+            f"| {g} | {len(rs)} | {median_ci([r['frames_to_5.5'] for r in rs])} | "
+            f"{median_ci([r['wall_to_5.5'] for r in rs])} | "
+            f"{(min(stable) if stable else math.nan):.2f} (worst seed) | "
+            f"{statistics.mean(r['final_reward'] for r in rs):.2f} | "
+            f"{statistics.mean(r['final_success_steps'] for r in rs):.1f} |"
+        )
+    table = "\n".join(lines)
+    print(table)
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "table.md").write_text(table + "\n")
+    from hrlfd.plots import plot_runs
+
+    for path in plot_runs([d for d in dirs if (d / "metrics.csv").is_file()], a.out):
+        print(path)
+
+
+if __name__ == "__main__":
+    main()
