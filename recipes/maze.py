@@ -87,7 +87,7 @@ class Config:
     man_updates_per_transition: float = 1.0
     warmup_transitions: int = 5_000  # uniform subgoals, no training, until the HL buffer holds this many
     # controller (A2C)
-    ctrl_lr: float = 1e-3  # HRAC: 1e-4 with raw inputs; see README
+    ctrl_lr: float = 1e-4
     ctrl_gamma: float = 0.99
     ctrl_entropy: float = 0.01
     ctrl_updates_per_batch: int = 1
@@ -101,8 +101,8 @@ class Config:
     adj_margin_pos: float = 1.0
     adj_margin_neg: float = 1.2
     hidden: int = 300
-    scaled_inputs: bool = True  # networks see coordinates / (grid size / 2); False = HRAC's raw inputs
-    ctrl_goal_offset: bool = True  # the controller sees g − s instead of g; False = HRAC's input
+    scaled_inputs: bool = False  # True: networks see coordinates / (grid size / 2) (HRAC: raw inputs)
+    ctrl_goal_offset: bool = False  # True: the controller sees g − s instead of g (HRAC: g)
     # evaluation
     eval_every: int = 10_000
     eval_episodes: int = 50

@@ -62,7 +62,9 @@ class GoalConditionedInput(nn.Module):
     itself, which a ReLU MLP otherwise has to learn from two absolute coordinates; σ keeps inputs near unit scale.
     """
 
-    def __init__(self, net: nn.Module, scale: torch.Tensor | float, *, offset: bool = True, goal_dim: int = 2) -> None:
+    def __init__(
+        self, net: nn.Module, scale: torch.Tensor | float, *, offset: bool = True, goal_dim: int = 2
+    ) -> None:
         super().__init__()
         self.net, self.offset, self.goal_dim = net, offset, goal_dim
         self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
