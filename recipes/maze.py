@@ -21,6 +21,7 @@ from types import SimpleNamespace
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, TransformedEnv
@@ -35,7 +36,7 @@ from hrlfd.losses.adjacency import AdjacencyLoss, embedding_distance
 from hrlfd.losses.controller import ControllerA2CLoss
 from hrlfd.losses.manager import ManagerLoss
 from hrlfd.modules.hierarchical import ManagerStep
-from hrlfd.modules.networks import AdjacencyNetwork, GoalConditionedInput, ScaledInput, ScaledSquash, mlp
+from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
 from hrlfd.run_logging import LOGGERS, RunLogger
 from hrlfd.runs import DEVICES, atomic_save, create_run_dir, resolve_device, save_config, seed_everything
@@ -183,12 +184,19 @@ def make_agent(cfg: Config, device: torch.device) -> SimpleNamespace:
     low, high = torch.zeros(2), torch.tensor(MAZE_SHAPE, dtype=torch.float32)
     h = cfg.hidden
     scale = high / 2 if cfg.scaled_inputs else torch.ones(2)
+
+    def inputs(net: nn.Module, n_scaled: int, goal_offset: bool = False) -> nn.Module:
+        """HRAC's raw inputs unless the scaling or goal-offset options are on."""
+        if not (cfg.scaled_inputs or goal_offset):
+            return net
+        return ScaledInput(net, scale, n_scaled, goal_offset=goal_offset)
+
     manager = TensorDictModule(
-        ScaledSquash(ScaledInput(mlp(2, 2, h), scale, 1), low, high, "sigmoid"), ["observation"], ["action"]
+        ScaledSquash(inputs(mlp(2, 2, h), 1), low, high, "sigmoid"), ["observation"], ["action"]
     )
-    man_critics = [ScaledInput(mlp(4, 1, h), scale, 2) for _ in range(2)]
-    ctrl_net = GoalConditionedInput(mlp(4, 4, h), scale, offset=cfg.ctrl_goal_offset)
-    ctrl_value = GoalConditionedInput(mlp(4, 1, h), scale, offset=cfg.ctrl_goal_offset)
+    man_critics = [inputs(mlp(4, 1, h), 2) for _ in range(2)]
+    ctrl_net = inputs(mlp(4, 4, h), 2, cfg.ctrl_goal_offset)
+    ctrl_value = inputs(mlp(4, 1, h), 2, cfg.ctrl_goal_offset)
     logits = TensorDictModule(ctrl_net, in_keys=["observation", "subgoal"], out_keys=["logits"])
     controller = ProbabilisticActor(
         logits,

@@ -55,34 +55,25 @@ class AdjacencyNetwork(nn.Module):
         return self.net(goal)
 
 
-class GoalConditionedInput(nn.Module):
-    r"""Feeds ``net`` with scaled inputs: ``[s/σ, (g − φ(s))/σ]`` for absolute subgoals (or ``[s/σ, g/σ]``).
+class ScaledInput(nn.Module):
+    r"""``net(x₁/σ, …, x_n/σ, rest…)``; with ``goal_offset`` the second input g becomes g − φ(x₁) first.
 
-    A representation choice on top of HRAC's networks: the controller sees where its subgoal lies *relative to*
-    itself, which a ReLU MLP otherwise has to learn from two absolute coordinates; σ keeps inputs near unit scale.
+    A representation option on top of HRAC's raw-coordinate networks: σ keeps coordinates near unit scale, and the
+    goal offset lets the controller see where its absolute subgoal lies relative to itself.
     """
 
     def __init__(
-        self, net: nn.Module, scale: torch.Tensor | float, *, offset: bool = True, goal_dim: int = 2
+        self, net: nn.Module, scale: torch.Tensor | float, n_scaled: int, *, goal_offset: bool = False
     ) -> None:
         super().__init__()
-        self.net, self.offset, self.goal_dim = net, offset, goal_dim
-        self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
-
-    def forward(self, observation: torch.Tensor, subgoal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
-        s = observation.float()
-        g = subgoal - s[..., : self.goal_dim] if self.offset else subgoal
-        return self.net(s / self.scale, g / self.scale, *rest)
-
-
-class ScaledInput(nn.Module):
-    """``net(x₁/σ, x₂/σ, …)`` for the float inputs named in ``scaled`` (the others pass through)."""
-
-    def __init__(self, net: nn.Module, scale: torch.Tensor | float, n_scaled: int) -> None:
-        super().__init__()
-        self.net, self.n_scaled = net, n_scaled
+        if goal_offset and n_scaled < 2:
+            raise ValueError("goal_offset needs the (observation, subgoal) inputs to be scaled")
+        self.net, self.n_scaled, self.goal_offset = net, n_scaled, goal_offset
         self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        xs = [x.float() / self.scale if i < self.n_scaled else x for i, x in enumerate(inputs)]
+        xs = list(inputs)
+        if self.goal_offset:
+            xs[1] = xs[1] - xs[0][..., : xs[1].shape[-1]]
+        xs[: self.n_scaled] = [x.float() / self.scale for x in xs[: self.n_scaled]]
         return self.net(*xs)

@@ -1,0 +1,32 @@
+import pytest
+import torch
+from torch import nn
+
+from hrlfd.config import parse_config
+from hrlfd.modules.networks import ScaledInput
+
+
+class _Cat(nn.Module):
+    def forward(self, *xs):
+        return torch.cat(xs, -1)
+
+
+def test_scaled_input_scales_and_offsets_the_goal():
+    s, g, a = torch.tensor([[4.0, 6.0]]), torch.tensor([[6.0, 2.0]]), torch.tensor([[9.0]])
+    out = ScaledInput(_Cat(), torch.tensor([2.0, 2.0]), 2, goal_offset=True)(s, g, a)
+    assert out.tolist() == [[2.0, 3.0, 1.0, -2.0, 9.0]]  # s/2, (g − s)/2, action untouched
+    assert ScaledInput(_Cat(), 2.0, 1)(s, g).tolist() == [[2.0, 3.0, 6.0, 2.0]]
+    with pytest.raises(ValueError):
+        ScaledInput(_Cat(), 1.0, 1, goal_offset=True)
+
+
+def test_maze_agent_uses_raw_inputs_unless_asked():
+    from hrlfd.recipes import maze
+
+    raw = maze.make_agent(parse_config(maze.Config, ["algo=hrac", "demo=null"]), torch.device("cpu"))
+    assert not any(isinstance(m, ScaledInput) for m in raw.controller.modules())
+    opt = maze.make_agent(
+        parse_config(maze.Config, ["algo=hrac", "demo=null", "scaled_inputs=true", "ctrl_goal_offset=true"]),
+        torch.device("cpu"),
+    )
+    assert any(isinstance(m, ScaledInput) and m.goal_offset for m in opt.controller.modules())
