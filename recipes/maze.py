@@ -329,21 +329,21 @@ def flat_batches(batch: TensorDict) -> TensorDict:
 def train_adjacency(losses, opt, graph: AdjacencyGraph, epochs: int, batch_size: int, device) -> float:
     """``epochs`` passes of the contrastive loss over all labelled cell pairs; returns the last epoch's mean."""
     pairs = graph.pairs().to(device)
-    n = pairs.shape[0]
+    a, b, label = pairs["cell_a"], pairs["cell_b"], pairs["label"]
+    n = label.shape[0]
     if n == 0:
         return float("nan")
-    mean = 0.0
     for _ in range(epochs):
         perm = torch.randperm(n, device=device)
-        total = 0.0
+        total = torch.zeros((), device=device)
         for start in range(0, n, batch_size):
-            out = losses.adjacency(pairs[perm[start : start + batch_size]])
-            loss = out["loss_adjacency"]
+            idx = perm[start : start + batch_size]
+            loss, _ = losses.adjacency.contrastive(a[idx], b[idx], label[idx])
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            total += loss.item()
-        mean = total / math.ceil(n / batch_size)
+            total += loss.detach()
+    mean = total.item() / math.ceil(n / batch_size)
     graph.states_since_training = 0
     return mean
 

@@ -71,14 +71,22 @@ class AdjacencyLoss(LossModule):
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         pass
 
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        keys = self.tensor_keys
-        a, b = tensordict.get(keys.cell_a).float(), tensordict.get(keys.cell_b).float()
-        label = tensordict.get(keys.label).float().reshape(-1)
-        d = embedding_distance(self.adjacency_network(a), self.adjacency_network(b)).reshape(-1)
+    def contrastive(
+        self, a: torch.Tensor, b: torch.Tensor, label: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(loss, embedding distances) for goal-space points ``a``, ``b`` (N, d) and labels (N,); one ψ pass."""
+        psi = self.adjacency_network(torch.cat([a, b]).float())
+        d = embedding_distance(psi[: len(a)], psi[len(a) :])
         loss = (label * torch.relu(d - self.margin_pos)).mean() + (
             (1 - label) * torch.relu(self.margin_neg - d)
         ).mean()
+        return loss, d
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys = self.tensor_keys
+        label = tensordict.get(keys.label).float().reshape(-1)
+        a, b = tensordict.get(keys.cell_a), tensordict.get(keys.cell_b)
+        loss, d = self.contrastive(a.reshape(-1, a.shape[-1]), b.reshape(-1, b.shape[-1]), label)
         dd = d.detach()
         pos = (dd * label).sum() / label.sum().clamp_min(1)
         neg = (dd * (1 - label)).sum() / (1 - label).sum().clamp_min(1)

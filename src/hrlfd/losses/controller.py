@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.objectives import A2CLoss
 
@@ -73,8 +73,6 @@ class ControllerA2CLoss(A2CLoss):
             return self.critic_network(td).get(keys.value)
 
     def _bare(self, observation: torch.Tensor, subgoal: torch.Tensor) -> TensorDictBase:
-        from tensordict import TensorDict
-
         keys = self.tensor_keys
         return TensorDict(
             {keys.observation: observation, keys.subgoal: subgoal}, batch_size=observation.shape[:-1]
