@@ -68,6 +68,7 @@ def summarize(run_dir: Path) -> dict[str, float]:
         "stable_frac": (sum(r >= 5.0 for r in after) / len(after)) if after else math.nan,
         "final_reward": reward[-1],
         "final_success_steps": steps[-1] if steps else math.nan,
+        "peak_rss_mb": max(float(r.get("peak_rss_mb") or "nan") for r in rows),
     }
 
 
@@ -114,7 +115,8 @@ def main() -> None:
             f"{median_ci([r['wall_to_5.5'] for r in rs])} | "
             f"{(min(stable) if stable else math.nan):.2f} (worst seed) | "
             f"{statistics.mean(r['final_reward'] for r in rs):.2f} | "
-            f"{statistics.mean(r['final_success_steps'] for r in rs):.1f} |"
+            f"{statistics.mean(r['final_success_steps'] for r in rs):.1f} | "
+            f"{max(r['peak_rss_mb'] for r in rs):.0f} |"
         )
     table = "\n".join(lines)
     print(table)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import resource
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,6 +93,10 @@ class Config:
     ctrl_gamma: float = 0.99
     ctrl_entropy: float = 0.01
     ctrl_updates_per_batch: int = 1
+    ctrl_gae_lambda: float = (
+        1.0  # 1 = HRAC's Monte-Carlo segment returns; < 1 bootstraps with V inside segments
+    )
+    ctrl_lookahead_correction: bool = True  # add λΦ(s, g, a) back to the policy's advantage (Wiewiora 2003)
     # adjacency network
     adj_init_frames: int = 50_000
     adj_init_epochs: int = 50
@@ -138,7 +143,7 @@ class Config:
             "man_actor_delay",
         ):
             require(getattr(self, name) >= 1, f"{name} must be ≥ 1, got {getattr(self, name)}")
-        for name in ("man_gamma", "ctrl_gamma", "man_tau"):
+        for name in ("man_gamma", "ctrl_gamma", "man_tau", "ctrl_gae_lambda"):
             require(0 <= getattr(self, name) <= 1, f"{name} must lie in [0, 1], got {getattr(self, name)}")
         require(self.num_workers >= 0, f"num_workers must be ≥ 0, got {self.num_workers}")
         require(
@@ -272,6 +277,8 @@ def make_losses(cfg: Config, agent: SimpleNamespace, demo, device) -> SimpleName
         potential=potential,
         shaping_coef=cfg.shaping,
         entropy_coeff=cfg.ctrl_entropy,
+        gae_lambda=cfg.ctrl_gae_lambda,
+        lookahead_correction=cfg.ctrl_lookahead_correction,
     )
     adj = AdjacencyLoss(agent.anet, margin_pos=cfg.adj_margin_pos, margin_neg=cfg.adj_margin_neg)
     return SimpleNamespace(manager=man, controller=ctrl, adjacency=adj)
@@ -480,6 +487,7 @@ def _train(cfg: Config, run_dir: Path, device, demo, logger: RunLogger) -> None:
             "adjacency_cells": len(graph),
             "hl_buffer": len(hl_rb),
             "fps": frames / max(time.perf_counter() - t0, 1e-9),
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             **means.pop(),
         }
         logger.log(row)

@@ -131,6 +131,34 @@ def test_segment_returns_truncate_at_segment_ends():
     assert {"loss_objective", "loss_critic", "loss_entropy", "shaping_reward"} <= set(out.keys())
 
 
+def test_one_step_advantage_with_lookahead_correction():
+    """λ_GAE = 0: Â_t + λΦ_t = r_t + λγΦ_{t+1} + γV_{t+1} − V_t inside a segment (Wiewiora's look-ahead advice)."""
+    td = _episode(T=8, k=4)
+    pot = SimilarityPotential(
+        td["observation"][0], td["subgoal"][0], td["action"][0], sigma_s=3.0, sigma_g=3.0
+    )
+    loss = _a2c(pot, 0.5, gamma=0.9)
+    loss.gae_lambda = 0.0
+    r = td["next", "intrinsic_reward"]
+    F = loss.shaping_reward(td)
+    adv, v = loss.segment_advantages(td, r + 0.5 * F)
+    phi = loss.demo_potential(td).unsqueeze(-1)
+    t = 1  # inside the first segment: the next row is the same segment
+    expected = r[0, t] + 0.5 * 0.9 * phi[0, t + 1] + 0.9 * v[0, t + 1] - v[0, t]
+    torch.testing.assert_close(adv[0, t] + 0.5 * phi[0, t], expected, atol=1e-5, rtol=0)
+    t = 3  # a segment's last step: no bootstrap
+    torch.testing.assert_close(adv[0, t], r[0, t] + 0.5 * F[0, t] - v[0, t], atol=1e-5, rtol=0)
+
+
+def test_gae_one_is_the_monte_carlo_segment_return():
+    td = _episode(T=8, k=4)
+    loss = _a2c(gamma=0.5)
+    r = td["next", "intrinsic_reward"]
+    adv, v = loss.segment_advantages(td, r, gae_lambda=1.0)
+    rr = r[0, :, 0]
+    torch.testing.assert_close((adv + v)[0, 4, 0], rr[4] + 0.5 * rr[5] + 0.25 * rr[6] + 0.125 * rr[7])
+
+
 def test_shaping_needs_a_potential():
     with pytest.raises(ValueError):
         _a2c(None, 1.0)

@@ -11,9 +11,15 @@ with Φ = 0 after the episode ends, so that :math:`\sum_t \gamma_l^t F^D_t = -\P
 episode: the optimal policy is unchanged (policy invariance) while the demo's triplets become dense guidance.
 
 :class:`ControllerA2CLoss` (discrete Maze, HRAC's A2C controller) adds λF^D to the intrinsic rewards before the
-k-segment returns are computed: :math:`G_t = \tilde r_t + \gamma_l G_{t+1}` inside a segment, truncated (no
-bootstrap) where the segment ends. A rollout cut that falls inside a segment bootstraps with V(s_T, g_T) and uses
+k-segment advantages are computed (GAE inside a segment, no bootstrap where the segment ends; λ_GAE = 1 gives
+HRAC's Monte-Carlo segment returns). A rollout cut inside a segment bootstraps with V(s_T, g_T) and uses
 :math:`\mathbb E_{a\sim\pi}\Phi(s_T, g_T, a)` for the unknown next action.
+
+Φ depends on the action, so this is Wiewiora et al.'s (2003) *look-ahead advice*: the shaped return from
+(s_t, a_t) carries −λΦ(s_t, g_t, a_t), which would push the policy *away* from the demonstrated actions. With
+``lookahead_correction`` (default) the policy's advantage gets +λΦ(s_t, g_t, a_t) back, Wiewiora's correction of
+the greedy action; the critic learns the shaped value. With Monte-Carlo returns the shaping then telescopes to the
+segment's end term, so its guidance comes through bootstrapping (λ_GAE < 1).
 """
 
 from __future__ import annotations
@@ -51,6 +57,8 @@ class ControllerA2CLoss(A2CLoss):
         gamma: float = 0.99,
         potential: SimilarityPotential | None = None,
         shaping_coef: float = 0.0,
+        gae_lambda: float = 1.0,
+        lookahead_correction: bool = True,
         **a2c_kwargs,
     ) -> None:
         if not 0.0 <= gamma <= 1.0:
@@ -63,7 +71,10 @@ class ControllerA2CLoss(A2CLoss):
         a2c_kwargs.setdefault("critic_coeff", 1.0)
         a2c_kwargs.setdefault("loss_critic_type", "l2")
         super().__init__(actor_network, critic_network, **a2c_kwargs)
-        self.gamma, self.shaping_coef = gamma, float(shaping_coef)
+        if not 0.0 <= gae_lambda <= 1.0:
+            raise ValueError(f"gae_lambda must lie in [0, 1], got {gae_lambda}")
+        self.gamma, self.shaping_coef, self.gae_lambda = gamma, float(shaping_coef), gae_lambda
+        self.lookahead_correction = lookahead_correction
         self.potential = potential
 
     def _critic_value(self, observation: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:
@@ -108,32 +119,50 @@ class ControllerA2CLoss(A2CLoss):
 
     def segment_returns(self, tensordict: TensorDictBase, rewards: torch.Tensor) -> torch.Tensor:
         """G_t = r_t + γ(1 − end_t)G_{t+1} over the time dim; a cut inside a segment bootstraps with V."""
+        adv, value = self.segment_advantages(tensordict, rewards, gae_lambda=1.0)
+        return adv + value
+
+    def segment_advantages(
+        self, tensordict: TensorDictBase, rewards: torch.Tensor, gae_lambda: float | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        r"""GAE inside k-segments: :math:`\delta_t = r_t + \gamma(1-e_t)V(s_{t+1}, g_{t+1}) - V(s_t, g_t)`,
+        :math:`\hat A_t = \delta_t + \gamma\lambda_{GAE}(1-e_t)\hat A_{t+1}`, e_t = segment end. With
+        λ_GAE = 1 this is HRAC's segment-truncated Monte-Carlo return minus V. Returns (Â, V), shape ``[..., T, 1]``.
+        """
+        lam = self.gae_lambda if gae_lambda is None else gae_lambda
         keys = self.tensor_keys
         nxt = tensordict.get("next")
         end = nxt.get(keys.segment_end).to(rewards.dtype)
-        v_T = self._critic_value(nxt.get(keys.observation)[..., -1, :], nxt.get(keys.subgoal)[..., -1, :])
-        g = v_T * (1 - end[..., -1, :])
-        out = torch.empty_like(rewards)
-        for t in range(rewards.shape[-2] - 1, -1, -1):
-            g = rewards[..., t, :] + self.gamma * (1 - end[..., t, :]) * g
-            out[..., t, :] = g
-        return out
+        value = self._critic_value(tensordict.get(keys.observation), tensordict.get(keys.subgoal))
+        v_T = self._critic_value(nxt.get(keys.observation)[..., -1:, :], nxt.get(keys.subgoal)[..., -1:, :])
+        v_next = torch.cat([value[..., 1:, :], v_T], dim=-2) * (1 - end)
+        delta = rewards + self.gamma * v_next - value
+        carry = (1 - end) * self.gamma * lam
+        adv = torch.empty_like(rewards)
+        a = torch.zeros_like(rewards[..., -1, :])
+        for t in range(rewards.shape[-2] - 1, -1, -1):  # over time only
+            a = delta[..., t, :] + carry[..., t, :] * a
+            adv[..., t, :] = a
+        return adv, value
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.tensor_keys
         td = tensordict.clone(False)
         r = td.get(("next", keys.intrinsic_reward)).float()
         shaping = torch.zeros_like(r)
+        bias = torch.zeros_like(r)
         phi_mean = r.new_zeros(())
         if self.shaping_coef > 0:
+            phi = self.demo_potential(td).unsqueeze(-1)
             shaping = self.shaping_coef * self.shaping_reward(td)
-            phi_mean = self.demo_potential(td).mean()
-        returns = self.segment_returns(td, r + shaping)
-        value = self._critic_value(td.get(keys.observation), td.get(keys.subgoal))
-        td.set(keys.value_target, returns)
-        td.set(keys.advantage, returns - value)
+            phi_mean = phi.mean()
+            if self.lookahead_correction:
+                bias = self.shaping_coef * phi
+        adv, value = self.segment_advantages(td, r + shaping)
+        td.set(keys.value_target, adv + value)
+        td.set(keys.advantage, adv + bias)
         out = super().forward(td)
         out.set("shaping_reward", shaping.mean().detach())
         out.set("demo_potential", phi_mean.detach())
-        out.set("intrinsic_return", returns.mean().detach())
+        out.set("intrinsic_return", (adv + value).mean().detach())
         return out
