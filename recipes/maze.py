@@ -106,6 +106,9 @@ class Config:
     adj_batch: int = 64
     adj_margin_pos: float = 1.0
     adj_margin_neg: float = 1.2
+    adj_demo_trajectory: bool = (
+        True  # the demo's own trajectory labels k-step adjacency too (when a demo is used)
+    )
     hidden: int = 300
     scaled_inputs: bool = False  # True: networks see coordinates / (grid size / 2) (HRAC: raw inputs)
     ctrl_goal_offset: bool = False  # True: the controller sees g − s instead of g (HRAC: g)
@@ -113,6 +116,11 @@ class Config:
     eval_every: int = 10_000
     eval_episodes: int = 50
     max_steps: int = 200
+
+    @property
+    def uses_demo(self) -> bool:
+        """True when a demonstration term is on (η₁ > 0 or λ > 0); HRL-0 and HRAC ignore any demo."""
+        return bool(self.eta_reachability) or bool(self.shaping)
 
     def validate(self) -> None:
         apply_algo_preset(self)
@@ -156,7 +164,7 @@ class Config:
             self.logger in LOGGERS, f"unknown logger {self.logger!r}; expected one of {', '.join(LOGGERS)}"
         )
         require(self.device in DEVICES or self.device.startswith("cuda:"), f"unknown device {self.device!r}")
-        if self.eta_reachability > 0 or self.shaping > 0:
+        if self.uses_demo:
             require(
                 self.demo is not None, f"algo={self.algo} uses the demonstration: set demo=<name or path>"
             )
@@ -460,6 +468,8 @@ def _train(cfg: Config, run_dir: Path, device, demo, logger: RunLogger) -> None:
         storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
     )
     graph = AdjacencyGraph(cfg.k)
+    if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
+        graph.add_trajectory(demo.states[:, :2])
     eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
     means = _Means()
     t0 = time.perf_counter()

@@ -38,3 +38,11 @@ def test_rounding_and_state_dict_round_trip():
     h = AdjacencyGraph(k=2)
     h.load_state_dict(g.state_dict())
     assert torch.equal(h.cells, g.cells) and torch.equal(h.matrix, g.matrix)
+
+
+def test_add_trajectory_marks_without_counting_or_carry():
+    g = AdjacencyGraph(k=3)
+    g.add_trajectory(torch.tensor([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0], [0.0, 3.0]]))
+    idx = {tuple(c): i for i, c in enumerate(g.cells.tolist())}
+    assert g.matrix[idx[(0, 0)], idx[(0, 2)]] and not g.matrix[idx[(0, 0)], idx[(0, 3)]]
+    assert g.states_since_training == 0 and g._carry is None

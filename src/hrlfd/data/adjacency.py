@@ -54,6 +54,14 @@ class AdjacencyGraph:
             traj_ids = torch.cat([self._carry[1], traj_ids], dim=1)
         tail = self.k - 1
         self._carry = (cells[:, -tail:], traj_ids[:, -tail:]) if tail > 0 else None
+        self._mark(cells, traj_ids)
+
+    def add_trajectory(self, goals: torch.Tensor) -> None:
+        """Mark one whole trajectory ``[T, d]`` (e.g. the demonstration's φ(s^D)); no carry, not counted."""
+        cells = goals.detach().cpu().round().to(torch.int64).unsqueeze(0)
+        self._mark(cells, torch.zeros(cells.shape[:2], dtype=torch.int64))
+
+    def _mark(self, cells: torch.Tensor, traj_ids: torch.Tensor) -> None:
         idx = self.cell_indices(cells)
         for j in range(1, min(self.k, idx.shape[1])):  # over offsets 1..k−1, not over rows
             a, b = idx[:, :-j].reshape(-1), idx[:, j:].reshape(-1)
