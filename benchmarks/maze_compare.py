@@ -105,8 +105,8 @@ def main() -> None:
             groups.setdefault(f"{algo}" + (f" q{q}" if q else ""), []).append(summarize(d))
     lines = [
         "| variant | seeds | frames to 5.5 (median [min, max]) | wall s to 5.5 | stable ≥5.0 after | final reward | "
-        "final steps to goal |",
-        "|---|---|---|---|---|---|---|",
+        "final steps to goal | peak RSS MB |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for g, rs in groups.items():
         stable = [r["stable_frac"] for r in rs if not math.isnan(r["stable_frac"])]
@@ -114,7 +114,8 @@ def main() -> None:
             f"| {g} | {len(rs)} | {median_ci([r['frames_to_5.5'] for r in rs])} | "
             f"{median_ci([r['wall_to_5.5'] for r in rs])} | "
             f"{(min(stable) if stable else math.nan):.2f} (worst seed) | "
-            f"{statistics.mean(r['final_reward'] for r in rs):.2f} | "
+            f"{statistics.mean(r['final_reward'] for r in rs):.2f} "
+            f"[{min(r['final_reward'] for r in rs):.2f}, {max(r['final_reward'] for r in rs):.2f}] | "
             f"{statistics.mean(r['final_success_steps'] for r in rs):.1f} | "
             f"{max(r['peak_rss_mb'] for r in rs):.0f} |"
         )

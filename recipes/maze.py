@@ -63,7 +63,7 @@ class Config:
     progress: bool = True
     threads: int = 1
     # collection
-    num_envs: int = 8
+    num_envs: int = 4  # 4 × 50 frames per batch = one A2C update per 200 frames, HRAC's rate
     rollout_len: int = 50  # frames per batch = num_envs · rollout_len
     num_workers: int = 0  # > 0: TorchRL MultiSyncCollector with that many processes
     k: int = 10
