@@ -24,7 +24,7 @@ THRESHOLD = 5.5
 def run_one(out: Path, algo: str, quality: int | None, seed: int, frames: int, extra: list[str]) -> Path:
     name = f"{algo}-q{quality}-s{seed}" if quality else f"{algo}-s{seed}"
     run_dir = out / "runs" / name
-    if (run_dir / "checkpoint.pt").is_file():
+    if (run_dir / "curve.png").is_file():  # written when a run finishes
         return run_dir
     demo = f"demo=maze_q{quality}" if quality else "demo=null"
     cmd = [
@@ -68,8 +68,16 @@ def summarize(run_dir: Path) -> dict[str, float]:
         "stable_frac": (sum(r >= 5.0 for r in after) / len(after)) if after else math.nan,
         "final_reward": reward[-1],
         "final_success_steps": steps[-1] if steps else math.nan,
-        "peak_rss_mb": max(float(r.get("peak_rss_mb") or "nan") for r in rows),
+        "peak_rss_mb": _peak_rss(run_dir, rows),
     }
+
+
+def _peak_rss(run_dir: Path, rows: list[dict[str, str]]) -> float:
+    """From ``system.csv`` (runs since resumable checkpoints), else the older ``metrics.csv`` column."""
+    system = run_dir / "system.csv"
+    if system.is_file():
+        rows = list(csv.DictReader(system.read_text().splitlines()))
+    return max((float(r.get("peak_rss_mb") or "nan") for r in rows), default=math.nan)
 
 
 def median_ci(xs: list[float]) -> str:

@@ -11,9 +11,13 @@ Run: ``hrlfd train maze algo=rbrs demo=maze_q4 seed=0``.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import functools
 import math
+import os
 import resource
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +32,17 @@ from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 
+from hrlfd.checkpoint import (
+    checkpoint_path,
+    collector_state,
+    env_runtime_state,
+    load_checkpoint,
+    load_collector_state,
+    load_env_runtime_state,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
 from hrlfd.config import apply_algo_preset, require
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, all_pairs_adjacent, free_cells
@@ -39,8 +54,17 @@ from hrlfd.losses.manager import ManagerLoss
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
+from hrlfd.numerics import NonFiniteError, check_grads, check_loss, check_params
 from hrlfd.run_logging import LOGGERS, RunLogger
-from hrlfd.runs import DEVICES, atomic_save, create_run_dir, resolve_device, save_config, seed_everything
+from hrlfd.runs import (
+    DEVICES,
+    RunLock,
+    create_run_dir,
+    resolve_device,
+    run_info,
+    save_config,
+    seed_everything,
+)
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 RECIPE = "maze"
@@ -116,6 +140,8 @@ class Config:
     eval_every: int = 10_000
     eval_episodes: int = 50
     max_steps: int = 200
+    # checkpoints (also written at frame 0, between the phases, at the end and on SIGINT/SIGTERM)
+    checkpoint_every: int = 10_000  # frames; 0 = only those
 
     @property
     def uses_demo(self) -> bool:
@@ -154,6 +180,7 @@ class Config:
         for name in ("man_gamma", "ctrl_gamma", "man_tau", "ctrl_gae_lambda"):
             require(0 <= getattr(self, name) <= 1, f"{name} must lie in [0, 1], got {getattr(self, name)}")
         require(self.num_workers >= 0, f"num_workers must be ≥ 0, got {self.num_workers}")
+        require(self.checkpoint_every >= 0, f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
         require(
             self.adj_init_frames >= 0 and self.adj_retrain_frames >= 0, "adjacency frame counts must be ≥ 0"
         )
@@ -302,17 +329,28 @@ def make_optimizers(cfg: Config, losses: SimpleNamespace) -> dict[str, torch.opt
     }
 
 
-def make_collector(cfg: Config, env_fn, policy, total_frames: int):
+def make_collector(cfg: Config, env_fn, policy, total_frames: int, seed: int):
+    """A TorchRL ``Collector`` in this process, or a ``MultiSyncCollector`` over ``num_workers`` processes
+    (``set_seed`` gives every worker its own env seed and torch/NumPy seeds, so workers do not replay one
+    another's noise)."""
     frames_per_batch = cfg.num_envs * cfg.rollout_len
     if cfg.num_workers > 0:
-        return MultiSyncCollector(
+        collector = MultiSyncCollector(
             [env_fn] * cfg.num_workers,
             policy,
             frames_per_batch=frames_per_batch * cfg.num_workers,
             total_frames=total_frames,
             cat_results="stack",
         )
-    return Collector(env_fn(), policy, frames_per_batch=frames_per_batch, total_frames=total_frames)
+        collector.set_seed(seed)
+        return collector
+    return Collector(
+        env_fn(),
+        policy,
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames,
+        auto_register_policy_transforms=False,
+    )
 
 
 def high_level_transitions(batch: TensorDict) -> TensorDict:
@@ -378,37 +416,47 @@ def adjacency_accuracy(anet, k: int, threshold: float, device) -> float:
     return (pred.cpu() == truth[i, j]).float().mean().item()
 
 
-def manager_update(losses, opts, batch: TensorDict, update_actor: bool, tau: float) -> dict[str, float]:
-    q_loss, _ = losses.manager.value_loss(batch)
+def manager_update(
+    losses, opts, batch: TensorDict, update_actor: bool, tau: float, where: str
+) -> dict[str, float]:
+    man = losses.manager
+    q_loss, _ = man.value_loss(batch)
+    out = {"loss_manager_critic": check_loss("loss_manager_critic", q_loss.item(), where)}
     opts["man_critic"].zero_grad(set_to_none=True)
     q_loss.backward()
+    check_grads("loss_manager_critic", man.critic_parameters(), where)
     opts["man_critic"].step()
-    out = {"loss_manager_critic": q_loss.item()}
     if update_actor:
-        a_loss, meta = losses.manager.actor_loss(batch)
+        a_loss, meta = man.actor_loss(batch)
+        values = torch.stack([a_loss.detach(), meta["adjacency_hinge"], meta["reachability_hinge"]]).tolist()
+        for name, v in zip(("loss_manager_actor", "adjacency_hinge", "reachability_hinge"), values):
+            out[name] = check_loss(name, v, where)
         opts["man_actor"].zero_grad(set_to_none=True)
         a_loss.backward()
+        check_grads("loss_manager_actor", man.actor_parameters(), where)
         opts["man_actor"].step()
-        out.update(
-            loss_manager_actor=a_loss.item(),
-            adjacency_hinge=meta["adjacency_hinge"].item(),
-            reachability_hinge=meta["reachability_hinge"].item(),
-        )
-    losses.manager.update_targets(tau)
+    man.update_targets(tau)
     return out
 
 
-def controller_update(losses, opts, batch: TensorDict) -> dict[str, float]:
+_CTRL_TERMS = ("loss_objective", "loss_critic", "loss_entropy", "shaping_reward", "demo_potential", "entropy")
+
+
+def controller_update(losses, opts, batch: TensorDict, where: str) -> dict[str, float]:
     out = losses.controller(batch)
     loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+    values = dict(zip(_CTRL_TERMS, torch.stack([out[k].detach() for k in _CTRL_TERMS]).tolist()))
+    for name in _CTRL_TERMS:
+        check_loss(name, values[name], where)
     opts["controller"].zero_grad(set_to_none=True)
     loss.backward()
+    check_grads("controller loss", losses.controller.parameters(), where)
     opts["controller"].step()
     return {
-        "loss_controller": loss.item(),
-        "shaping_reward": out["shaping_reward"].item(),
-        "demo_potential": out["demo_potential"].item(),
-        "entropy": out["entropy"].item(),
+        "loss_controller": values["loss_objective"] + values["loss_critic"] + values["loss_entropy"],
+        "shaping_reward": values["shaping_reward"],
+        "demo_potential": values["demo_potential"],
+        "entropy": values["entropy"],
     }
 
 
@@ -429,186 +477,400 @@ class _Means:
         self.sums, self.counts = {}, {}
         return out
 
+    def state_dict(self) -> dict:
+        return {"sums": dict(self.sums), "counts": dict(self.counts)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.sums, self.counts = dict(state["sums"]), dict(state["counts"])
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """SIGINT/SIGTERM: the run stopped at a batch boundary after writing a checkpoint."""
+
+
+def _rss_mb() -> float:
+    """Current resident set size (Linux ``/proc/self/statm``; peak RSS elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
 
 # ---------------------------------------------------------------------------------------------- the loop
-def train(cfg: Config) -> Path:
-    """Train one agent; returns the run directory (config, metrics.csv, checkpoint, W&B run, curve.png)."""
+def train(cfg: Config, resume: bool = False) -> Path:
+    """Train one agent; returns the run directory (config, metrics.csv, checkpoint, W&B run, curve.png).
+
+    ``resume=True`` continues the run in ``cfg.run_dir`` from its latest checkpoint (from scratch if it was
+    killed before the first one); a finished run is left as it is.
+    """
     from hrlfd.data.demo import load_demo, save_demo
 
     torch.set_num_threads(cfg.threads)
     device = resolve_device(cfg.device)
-    demo = load_demo(cfg.demo, env_id=MAZE_ENV_ID) if cfg.demo is not None else None
-    run_dir = create_run_dir(cfg.run_dir, RECIPE, cfg.algo, cfg.seed)
-    save_config(run_dir, cfg)
-    if demo is not None:
-        save_demo(demo, run_dir / "demo.pt")
-    seed_everything(cfg.seed)
-    logger = RunLogger(
-        run_dir,
-        cfg.logger,
-        project=cfg.project,
-        exp_name=run_dir.name,
-        config=dataclasses.asdict(cfg),
-        wandb_mode=cfg.wandb_mode,
-    )
-    try:
-        _train(cfg, run_dir, device, demo, logger)
-    finally:
-        logger.close()
+    if resume:
+        run_dir = Path(cfg.run_dir)
+        demo = load_demo(run_dir / "demo.pt", env_id=MAZE_ENV_ID) if (run_dir / "demo.pt").is_file() else None
+    else:
+        demo = load_demo(cfg.demo, env_id=MAZE_ENV_ID) if cfg.demo is not None else None
+        run_dir = create_run_dir(cfg.run_dir, RECIPE, cfg.algo, cfg.seed)
+        cfg.run_dir = str(run_dir)
+    with RunLock(run_dir):
+        info = run_info(run_dir)
+        if not resume:
+            save_config(run_dir, cfg)
+            if demo is not None:
+                save_demo(demo, run_dir / "demo.pt")
+        seed_everything(cfg.seed)
+        trainer = MazeTrainer(cfg, run_dir, device, demo)
+        state = load_checkpoint(run_dir, trainer.buffers(), map_location=device) if resume else None
+        if state is not None and state["phase"] == "done" and (run_dir / "curve.png").is_file():
+            print(f"run already finished at frame {state['frames']}", file=sys.stderr)
+            return run_dir
+        logger = RunLogger(
+            run_dir,
+            cfg.logger,
+            project=cfg.project,
+            exp_name=run_dir.name,
+            config=dataclasses.asdict(cfg),
+            wandb_mode=cfg.wandb_mode,
+            wandb_id=info["wandb_id"],
+            resume_frames=None if state is None else state["frames"],
+        )
+        try:
+            with _stop_on_signals(trainer):
+                trainer.run(logger, state)
+        finally:
+            logger.close()
     return run_dir
 
 
-def _train(cfg: Config, run_dir: Path, device, demo, logger: RunLogger) -> None:
-    from hrlfd.plots import plot_single_curve
+@contextlib.contextmanager
+def _stop_on_signals(trainer: MazeTrainer):
+    """SIGINT/SIGTERM ask the trainer to checkpoint and stop at the next batch boundary."""
+    import signal
+    import threading
 
-    agent = make_agent(cfg, device)
-    losses = make_losses(cfg, agent, demo, device)
-    opts = make_optimizers(cfg, losses)
-    hl_rb = TensorDictReplayBuffer(
-        storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
-    )
-    graph = AdjacencyGraph(cfg.k)
-    if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
-        graph.add_trajectory(demo.states[:, :2])
-    eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
-    means = _Means()
-    t0 = time.perf_counter()
-    frames, next_eval, n_man_updates = 0, cfg.eval_every, 0
-    visits: list[tuple[float, torch.Tensor]] = []
-    last_eval = None
-    bar = _progress(cfg)
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
 
-    def env_factory(pretrain: bool, seed: int):
-        import functools
+    def handler(signum, _frame):
+        trainer.stop_signal = signal.Signals(signum).name
 
-        return functools.partial(make_env, cfg, cfg.num_envs, seed, pretrain=pretrain, device=device)
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
-    def run_eval() -> None:
-        nonlocal last_eval
-        res = evaluate(eval_env, agent.eval_policy, cfg.max_steps)
+
+class MazeTrainer:
+    """The training loop as an object whose whole state fits in a checkpoint.
+
+    Phases: ``pretrain`` (adjacency exploration, uniform subgoals, random starts; then ψ is trained),
+    ``main`` (warm-up, then manager TD3 + controller A2C updates, ψ retraining, evaluations), ``done``.
+    After every collector batch — the one point where nothing is in flight but the carrier — the loop may
+    checkpoint (every ``checkpoint_every`` frames, on SIGINT/SIGTERM); resuming rebuilds every object from the
+    config, then loads networks, optimizers, buffers, graph, counters, RNG states and the collector's carrier
+    and env state, so a resumed single-process run reproduces the uninterrupted one.
+    """
+
+    def __init__(self, cfg: Config, run_dir: Path, device: torch.device, demo) -> None:
+        self.cfg, self.run_dir, self.device, self.demo = cfg, run_dir, device, demo
+        self.agent = make_agent(cfg, device)
+        self.losses = make_losses(cfg, self.agent, demo, device)
+        self.opts = make_optimizers(cfg, self.losses)
+        self.hl_rb = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
+        )
+        self.graph = AdjacencyGraph(cfg.k)
+        if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
+            self.graph.add_trajectory(demo.states[:, :2])
+        self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
+        self.means = _Means()
+        self.phase = "pretrain"
+        self.frames, self.phase_start = 0, 0
+        self.next_eval, self.n_man_updates = cfg.eval_every, 0
+        self.next_checkpoint = cfg.checkpoint_every or math.inf
+        self.visits: list[tuple[float, torch.Tensor]] = []
+        self.last_eval: dict[str, torch.Tensor] | None = None
+        self.wall_before = 0.0  # wall time of the earlier lives of a resumed run
+        self.checkpoint_info = {"checkpoint_mb": float("nan"), "checkpoint_s": float("nan")}
+        self.checkpoint_frames: int | None = None
+        self.stop_signal: str | None = None
+        self.t0 = time.perf_counter()
+        self.logger: RunLogger | None = None
+        self.bar = None
+
+    # ------------------------------------------------------------------ state
+    def buffers(self) -> dict[str, TensorDictReplayBuffer]:
+        return {"hl_buffer": self.hl_rb}
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {
+            "manager_loss": self.losses.manager,
+            "controller_loss": self.losses.controller,
+            "adjacency_network": self.agent.anet,
+            "policy": self.agent.policy,
+        }
+
+    def wall_s(self) -> float:
+        return self.wall_before + time.perf_counter() - self.t0
+
+    def state_dict(self, collector) -> dict:
+        return {
+            "recipe": RECIPE,
+            "config": dataclasses.asdict(self.cfg),
+            "phase": self.phase,
+            "frames": self.frames,
+            "phase_start": self.phase_start,
+            "next_eval": self.next_eval,
+            "next_checkpoint": self.next_checkpoint,
+            "n_man_updates": self.n_man_updates,
+            "wall_s": self.wall_s(),
+            "modules": {k: m.state_dict() for k, m in self.modules().items()},
+            "optimizers": {k: o.state_dict() for k, o in self.opts.items()},
+            "graph": self.graph.state_dict(),
+            "means": self.means.state_dict(),
+            "visits": self.visits,
+            "last_eval": self.last_eval,
+            "eval_env": env_runtime_state(self.eval_env),
+            "collector": None if collector is None else {**collector_state(collector), "rng": rng_state()},
+            "rng": rng_state(),
+        }
+
+    def load_state_dict(self, state: dict) -> dict | None:
+        """Restore everything but the collector; returns the collector's state for :meth:`_collector`."""
+        for k, m in self.modules().items():
+            m.load_state_dict(state["modules"][k])
+        for k, o in self.opts.items():
+            o.load_state_dict(state["optimizers"][k])
+        self.graph.load_state_dict(state["graph"])
+        self.means.load_state_dict(state["means"])
+        self.phase, self.frames, self.phase_start = state["phase"], state["frames"], state["phase_start"]
+        self.next_eval, self.next_checkpoint = state["next_eval"], state["next_checkpoint"]
+        self.n_man_updates, self.wall_before = state["n_man_updates"], state["wall_s"]
+        self.visits, self.last_eval = state["visits"], state["last_eval"]
+        self.checkpoint_frames = state["frames"]
+        load_env_runtime_state(self.eval_env, state["eval_env"])
+        set_rng_state(state["rng"])
+        self.t0 = time.perf_counter()
+        return state["collector"]
+
+    def checkpoint(self, collector) -> None:
+        where = f"frame {self.frames} (checkpoint)"
+        check_params(self.modules(), where)
+        size, secs = save_checkpoint(self.run_dir, self.state_dict(collector), self.buffers())
+        self.checkpoint_info = {"checkpoint_mb": size / 2**20, "checkpoint_s": secs}
+        self.checkpoint_frames = self.frames
+
+    # ------------------------------------------------------------------ pieces
+    def _collector(self, pretrain: bool, total: int, seed: int, saved: dict | None):
+        """The phase's TorchRL collector; ``saved`` continues the one of a checkpoint."""
+        cfg = self.cfg
+        done = self.frames - self.phase_start
+        exact = saved is not None and saved.get("exact")
+        if saved is not None and not exact:  # multi-process: in-flight episodes restart, fresh env seeds
+            total, seed = total - done, seed + done
+        env_fn = functools.partial(make_env, cfg, cfg.num_envs, seed, pretrain=pretrain, device=self.device)
+        collector = make_collector(cfg, env_fn, self.agent.policy, total, seed)
+        if exact:
+            load_collector_state(collector, saved)
+            # building a collector runs the policy once (spec inference), which draws from the global RNG
+            set_rng_state(saved["rng"])
+        return collector
+
+    def run_eval(self) -> None:
+        cfg, agent = self.cfg, self.agent
+        check_params(self.modules(), f"frame {self.frames} (evaluation)")
+        res = evaluate(self.eval_env, agent.eval_policy, cfg.max_steps)
+        wall = self.wall_s()
         row = {
-            "frames": frames,
-            "wall_s": time.perf_counter() - t0,
+            "frames": self.frames,
+            "wall_s": wall,
             "eval_reward": res.reward,
             "eval_success": res.success,
             "eval_steps": res.steps,
             "eval_success_steps": res.success_steps,
-            "adjacency_accuracy": adjacency_accuracy(agent.anet, cfg.k, cfg.epsilon, device),
-            "adjacency_cells": len(graph),
-            "hl_buffer": len(hl_rb),
-            "fps": frames / max(time.perf_counter() - t0, 1e-9),
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            **means.pop(),
+            "adjacency_accuracy": adjacency_accuracy(agent.anet, cfg.k, cfg.epsilon, self.device),
+            "adjacency_cells": len(self.graph),
+            "hl_buffer": len(self.hl_rb),
+            **self.means.pop(),
         }
-        logger.log(row)
+        self.logger.log(row)
+        self.logger.log_system(
+            {
+                "frames": self.frames,
+                "wall_s": wall,
+                "fps": self.frames / max(wall, 1e-9),
+                "rss_mb": _rss_mb(),
+                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                **self.checkpoint_info,
+            }
+        )
         counts = torch.zeros(MAZE_SHAPE)
         cells = res.paths[res.mask].round().long()
         counts.index_put_((cells[:, 0], cells[:, 1]), torch.ones(len(cells)), accumulate=True)
-        visits.append((frames / cfg.frames, counts))
-        last_eval = res
-        if bar is not None:
-            bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{row['fps']:.0f}")
+        self.visits.append((self.frames / cfg.frames, counts))
+        self.last_eval = {"paths": res.paths, "mask": res.mask}
+        if self.bar is not None:
+            self.bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{row['frames'] / wall:.0f}")
 
-    # 1) adjacency pre-training: uniform subgoals, random starts, the goal does not end episodes (HRAC)
-    pre_frames = min(cfg.adj_init_frames, cfg.frames)
-    if pre_frames > 0:
-        agent.gate.set_mode("uniform")
-        collector = make_collector(cfg, env_factory(True, cfg.seed + 200), agent.policy, pre_frames)
-        for batch in collector:
-            batch = flat_batches(batch)
-            frames += batch.numel()
-            graph.add_batch(batch["next", "observation"], batch["collector", "traj_ids"])
-            _advance(bar, batch.numel())
-        collector.shutdown()
-        loss = train_adjacency(losses, opts["adjacency"], graph, cfg.adj_init_epochs, cfg.adj_batch, device)
-        means.add({"loss_adjacency": loss})
+    def _boundary(self, collector) -> None:
+        """After a batch: the periodic checkpoint, and the stop a signal asked for."""
+        if self.frames >= self.next_checkpoint:
+            self.checkpoint(collector)
+            while self.next_checkpoint <= self.frames:
+                self.next_checkpoint += self.cfg.checkpoint_every
+        if self.stop_signal is not None:
+            if self.checkpoint_frames != self.frames:
+                self.checkpoint(collector)
+            collector.shutdown()
+            raise RunInterrupted(
+                f"{self.stop_signal} at frame {self.frames}: checkpoint saved; "
+                f"continue with: hrlfd train --resume {self.run_dir}"
+            )
 
-    # 2) main phase
-    remaining = cfg.frames - frames
-    if remaining > 0:
-        agent.gate.set_mode("uniform" if cfg.warmup_transitions > 0 else "noisy")
-        collector = make_collector(cfg, env_factory(False, cfg.seed), agent.policy, remaining)
-        for batch in collector:
-            batch = flat_batches(batch).to(device)
-            frames += batch.numel()
-            _advance(bar, batch.numel())
-            graph.add_batch(batch["next", "observation"], batch["collector", "traj_ids"])
-            hl = high_level_transitions(batch)
-            if hl.numel():
-                hl_rb.extend(hl)
-            done = batch["next", "done"].squeeze(-1)
-            if done.any():
-                means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
-            if len(hl_rb) >= max(cfg.warmup_transitions, 1):
-                agent.gate.set_mode("noisy")
-                for _ in range(cfg.ctrl_updates_per_batch):
-                    means.add(controller_update(losses, opts, batch))
-                for _ in range(round(hl.numel() * cfg.man_updates_per_transition)):
-                    n_man_updates += 1
-                    means.add(
-                        manager_update(
-                            losses,
-                            opts,
-                            hl_rb.sample(),
-                            n_man_updates % cfg.man_actor_delay == 0,
-                            cfg.man_tau,
-                        )
+    def _pretrain_batch(self, batch: TensorDict) -> None:
+        batch = flat_batches(batch)
+        self.frames += batch.numel()
+        self.graph.add_batch(batch["next", "observation"], batch["collector", "traj_ids"])
+        _advance(self.bar, batch.numel())
+
+    def _main_batch(self, batch: TensorDict) -> None:
+        cfg, agent, losses, opts = self.cfg, self.agent, self.losses, self.opts
+        batch = flat_batches(batch).to(self.device)
+        self.frames += batch.numel()
+        _advance(self.bar, batch.numel())
+        self.graph.add_batch(batch["next", "observation"], batch["collector", "traj_ids"])
+        hl = high_level_transitions(batch)
+        if hl.numel():
+            self.hl_rb.extend(hl)
+        done = batch["next", "done"].squeeze(-1)
+        if done.any():
+            self.means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
+        if len(self.hl_rb) >= max(cfg.warmup_transitions, 1):
+            agent.gate.set_mode("noisy")
+            where = f"frame {self.frames}"
+            for _ in range(cfg.ctrl_updates_per_batch):
+                self.means.add(controller_update(losses, opts, batch, f"{where} (controller update)"))
+            for _ in range(round(hl.numel() * cfg.man_updates_per_transition)):
+                self.n_man_updates += 1
+                self.means.add(
+                    manager_update(
+                        losses,
+                        opts,
+                        self.hl_rb.sample(),
+                        self.n_man_updates % cfg.man_actor_delay == 0,
+                        cfg.man_tau,
+                        f"{where} (manager update {self.n_man_updates})",
                     )
-            if cfg.adj_retrain_frames > 0 and graph.states_since_training >= cfg.adj_retrain_frames:
-                means.add(
-                    {
-                        "loss_adjacency": train_adjacency(
-                            losses, opts["adjacency"], graph, cfg.adj_epochs, cfg.adj_batch, device
-                        )
-                    }
                 )
-            if frames >= next_eval:
-                run_eval()
-                while next_eval <= frames:
-                    next_eval += cfg.eval_every
-            collector.update_policy_weights_()
-        collector.shutdown()
-    if last_eval is None or frames > next_eval - cfg.eval_every:
-        run_eval()
-    if bar is not None:
-        bar.close()
+        if cfg.adj_retrain_frames > 0 and self.graph.states_since_training >= cfg.adj_retrain_frames:
+            self._train_adjacency(cfg.adj_epochs)
+        if self.frames >= self.next_eval:
+            self.run_eval()
+            while self.next_eval <= self.frames:
+                self.next_eval += cfg.eval_every
 
-    # artefacts
-    marks = [0.0, 0.5, 1.0]
-    picked = [min(visits, key=lambda v: abs(v[0] - f))[1] for f in marks]
-    torch.save({"fractions": marks, "counts": torch.stack(picked)}, run_dir / "visits.pt")
-    torch.save({"paths": last_eval.paths, "mask": last_eval.mask}, run_dir / "eval_paths.pt")
-    save_checkpoint(run_dir / "checkpoint.pt", cfg, agent, losses, opts, graph, frames)
-    plot_single_curve(run_dir)
+    def _train_adjacency(self, epochs: int) -> None:
+        cfg = self.cfg
+        loss = train_adjacency(
+            self.losses, self.opts["adjacency"], self.graph, epochs, cfg.adj_batch, self.device
+        )
+        self.means.add(
+            {"loss_adjacency": check_loss("loss_adjacency", loss, f"frame {self.frames} (ψ training)")}
+        )
 
+    # ------------------------------------------------------------------ the loop
+    def run(self, logger: RunLogger, state: dict | None = None) -> None:
+        cfg = self.cfg
+        self.logger = logger
+        saved = self.load_state_dict(state) if state is not None else None
+        self.bar = _progress(cfg, self.frames)
+        try:
+            self._run(saved)
+        except NonFiniteError as e:
+            where = (
+                f"the last good checkpoint is at frame {self.checkpoint_frames}: "
+                f"hrlfd train --resume {self.run_dir}"
+                if self.checkpoint_frames is not None
+                else "no checkpoint was written"
+            )
+            raise NonFiniteError(f"{e}; run stopped, {where}") from None
+        finally:
+            if self.bar is not None:
+                self.bar.close()
 
-def save_checkpoint(path: Path, cfg: Config, agent, losses, opts, graph: AdjacencyGraph, frames: int) -> int:
-    state = {
-        "recipe": RECIPE,
-        "frames": frames,
-        "config": dataclasses.asdict(cfg),
-        "manager_loss": losses.manager.state_dict(),
-        "controller_loss": losses.controller.state_dict(),
-        "adjacency_network": agent.anet.state_dict(),
-        "policy": agent.policy.state_dict(),
-        "optimizers": {k: o.state_dict() for k, o in opts.items()},
-        "graph": graph.state_dict(),
-    }
-    return atomic_save(state, path)
+    def _run(self, saved: dict | None) -> None:
+        from hrlfd.plots import plot_single_curve
+
+        cfg, agent = self.cfg, self.agent
+        if self.checkpoint_frames is None:
+            self.checkpoint(None)  # frame 0: a resume target and a last good state from the start
+        if self.phase == "pretrain":
+            pre_frames = min(cfg.adj_init_frames, cfg.frames)
+            if pre_frames > 0:
+                if saved is None:
+                    agent.gate.set_mode("uniform")
+                collector = self._collector(True, pre_frames, cfg.seed + 200, saved)
+                saved = None
+                for batch in collector:
+                    self._pretrain_batch(batch)
+                    self._boundary(collector)
+                collector.shutdown()
+                self._train_adjacency(cfg.adj_init_epochs)
+            self.phase, self.phase_start = "main", self.frames
+            agent.gate.set_mode("uniform" if cfg.warmup_transitions > 0 else "noisy")
+            self._boundary_at_phase_change()
+        if self.phase == "main":
+            remaining = cfg.frames - self.phase_start
+            if remaining > 0:
+                collector = self._collector(False, remaining, cfg.seed, saved)
+                for batch in collector:
+                    self._main_batch(batch)
+                    self._boundary(collector)
+                    collector.update_policy_weights_()
+                collector.shutdown()
+            if self.last_eval is None or self.frames > self.next_eval - cfg.eval_every:
+                self.run_eval()
+            self.phase = "done"
+            self.checkpoint(None)
+
+        # artefacts
+        marks = [0.0, 0.5, 1.0]
+        picked = [min(self.visits, key=lambda v: abs(v[0] - f))[1] for f in marks]
+        torch.save({"fractions": marks, "counts": torch.stack(picked)}, self.run_dir / "visits.pt")
+        torch.save(self.last_eval, self.run_dir / "eval_paths.pt")
+        plot_single_curve(self.run_dir)
+
+    def _boundary_at_phase_change(self) -> None:
+        """Between the phases nothing is in flight: a checkpoint here resumes straight into ``main``."""
+        if self.frames >= self.next_checkpoint or self.stop_signal is not None:
+            self.checkpoint(None)
+            while self.next_checkpoint <= self.frames:
+                self.next_checkpoint += self.cfg.checkpoint_every
+        if self.stop_signal is not None:
+            raise RunInterrupted(
+                f"{self.stop_signal} at frame {self.frames}: checkpoint saved; "
+                f"continue with: hrlfd train --resume {self.run_dir}"
+            )
 
 
 def load_agent(run_dir: Path, device="cpu") -> tuple[Config, SimpleNamespace]:
-    """Rebuild the agent of a finished run from its checkpoint (used by ``hrlfd eval``)."""
-    path = Path(run_dir) / "checkpoint.pt"
-    if not path.is_file():
-        raise HrlfdError(f"'{run_dir}' has no checkpoint.pt")
-    state = torch.load(path, map_location=device, weights_only=False)
+    """Rebuild the agent of a run from its latest checkpoint (used by ``hrlfd eval``)."""
+    path = checkpoint_path(Path(run_dir))
+    if path is None:
+        raise HrlfdError(f"'{run_dir}' has no checkpoint")
+    state = torch.load(path / "state.pt", map_location=device, weights_only=False)
     cfg = Config(
         **{k: v for k, v in state["config"].items() if k in {f.name for f in dataclasses.fields(Config)}}
     )
     agent = make_agent(cfg, torch.device(device))
-    agent.policy.load_state_dict(state["policy"])
-    agent.anet.load_state_dict(state["adjacency_network"])
+    agent.policy.load_state_dict(state["modules"]["policy"])
+    agent.anet.load_state_dict(state["modules"]["adjacency_network"])
     return cfg, agent
 
 
@@ -624,12 +886,19 @@ def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> 
     }
 
 
-def _progress(cfg: Config):
+def _progress(cfg: Config, initial: int = 0):
     if not cfg.progress:
         return None
     from tqdm import tqdm
 
-    return tqdm(total=cfg.frames, unit="frame", unit_scale=True, dynamic_ncols=True, desc=f"maze/{cfg.algo}")
+    return tqdm(
+        total=cfg.frames,
+        initial=initial,
+        unit="frame",
+        unit_scale=True,
+        dynamic_ncols=True,
+        desc=f"maze/{cfg.algo}",
+    )
 
 
 def _advance(bar, n: int) -> None:
@@ -637,4 +906,14 @@ def _advance(bar, n: int) -> None:
         bar.update(n)
 
 
-__all__ = ["RECIPE", "Config", "evaluate_run", "load_agent", "make_agent", "make_env", "make_losses", "train"]
+__all__ = [
+    "RECIPE",
+    "Config",
+    "MazeTrainer",
+    "evaluate_run",
+    "load_agent",
+    "make_agent",
+    "make_env",
+    "make_losses",
+    "train",
+]

@@ -38,7 +38,14 @@ def _train(tmp_path: Path, capsys, *extra: str) -> Path:
 def test_every_variant_trains_and_writes_its_run_dir(tmp_path, capsys, algo):
     demo = "demo=null" if algo in ("hrl0", "hrac") else "demo=maze_q4"
     run_dir = _train(tmp_path, capsys, f"algo={algo}", demo, "logger=none")
-    for name in ("config.yaml", "metrics.csv", "checkpoint.pt", "curve.png", "visits.pt", "eval_paths.pt"):
+    for name in (
+        "config.yaml",
+        "metrics.csv",
+        "checkpoint/state.pt",
+        "curve.png",
+        "visits.pt",
+        "eval_paths.pt",
+    ):
         assert (run_dir / name).is_file(), name
     rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
     assert len(rows) >= 2

@@ -1,7 +1,8 @@
 """``hrlfd`` command line: train, eval, plot, demo.
 
 Bad input (unknown recipe, variant or key, impossible hyper-parameter, malformed demo) prints one line
-``hrlfd: error: …`` and exits with code 2, before any run directory is created.
+``hrlfd: error: …`` and exits with code 2, before any run directory is created. A run stopped by a non-finite
+loss, gradient or parameter exits with code 3; one stopped by SIGINT/SIGTERM (after its checkpoint) with 130.
 """
 
 from __future__ import annotations
@@ -37,10 +38,32 @@ def _kv(items: list[str]) -> dict[str, str]:
 
 def cmd_train(args: argparse.Namespace) -> int:
     from hrlfd.config import parse_config
+    from hrlfd.runs import load_config
 
-    module = recipe_module(args.recipe)
-    cfg = parse_config(module.Config, args.overrides)
-    run_dir = module.train(cfg)
+    overrides = list(args.overrides)
+    if args.recipe is not None and args.recipe.startswith("resume="):
+        overrides.insert(0, args.recipe)
+        args.recipe = None
+    resume = args.resume
+    for item in [o for o in overrides if o.startswith("resume=")]:
+        resume = item.split("=", 1)[1]
+        overrides.remove(item)
+    if resume is not None:
+        if args.recipe is not None or overrides:
+            raise HrlfdError(
+                "a resumed run takes its config from its run directory: give no recipe or overrides"
+            )
+        saved = load_config(Path(resume))
+        module = recipe_module(saved.get("recipe", ""))
+        saved["run_dir"] = str(resume)
+        cfg = parse_config(module.Config, saved)
+        run_dir = module.train(cfg, resume=True)
+    else:
+        if args.recipe is None:
+            raise HrlfdError("name a recipe (hrlfd train maze ...) or give --resume RUN_DIR")
+        module = recipe_module(args.recipe)
+        cfg = parse_config(module.Config, overrides)
+        run_dir = module.train(cfg)
     print(f"run_dir: {run_dir}")
     return 0
 
@@ -114,8 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hrlfd", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("train", help="train a recipe: hrlfd train maze algo=rbrs seed=0 ...")
-    t.add_argument("recipe")
+    t.add_argument("recipe", nargs="?", help=f"one of {', '.join(RECIPES)}")
     t.add_argument("overrides", nargs="*", help="key=value config overrides")
+    t.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue a run from its checkpoint")
     t.set_defaults(fn=cmd_train)
     e = sub.add_parser("eval", help="evaluate a run's checkpoint")
     e.add_argument("run_dir")
@@ -146,16 +170,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from hrlfd.data.demo import DemoError
+    from hrlfd.numerics import NonFiniteError
 
     args = build_parser().parse_args(argv)
     try:
         return args.fn(args)
+    except NonFiniteError as e:
+        print(f"hrlfd: error: {_line(e)}", file=sys.stderr)
+        return 3
     except (HrlfdError, DemoError) as e:
-        print(f"hrlfd: error: {str(e).splitlines()[0] if str(e) else type(e).__name__}", file=sys.stderr)
+        print(f"hrlfd: error: {_line(e)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("hrlfd: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:
+        print(f"hrlfd: interrupted{': ' + _line(e) if str(e) else ''}", file=sys.stderr)
         return 130
+
+
+def _line(e: BaseException) -> str:
+    return str(e).splitlines()[0] if str(e) else type(e).__name__
 
 
 if __name__ == "__main__":

@@ -12,71 +12,43 @@ from hrlfd.errors import HrlfdError
 
 LOGGERS = ("wandb", "csv", "none")
 FIRST_COLUMNS = ["frames", "wall_s", "eval_reward", "eval_success"]
+SYSTEM_COLUMNS = ["frames", "wall_s"]
 
 
-class RunLogger:
-    """Writes one ``metrics.csv`` row per evaluation and mirrors every row to the chosen TorchRL logger.
+class CsvTable:
+    """One CSV file with a growing set of columns: appended row by row with fsync, rewritten atomically
+    (temporary file, then rename) when a new column appears or when a resumed run drops the rows logged after
+    its checkpoint."""
 
-    ``metrics.csv`` is flushed row by row, so a crash loses no logged evaluation. Extends nothing: TorchRL's
-    ``WandbLogger``/``CSVLogger`` do the backend work; this class fixes the columns and the file.
-    """
-
-    def __init__(
-        self,
-        run_dir: Path,
-        backend: str = "wandb",
-        *,
-        project: str = "hrlfd",
-        exp_name: str = "run",
-        config: dict[str, Any] | None = None,
-        wandb_mode: str = "offline",
-    ) -> None:
-        if backend not in LOGGERS:
-            raise HrlfdError(f"unknown logger {backend!r}; expected one of {', '.join(LOGGERS)}")
-        self.run_dir = Path(run_dir)
-        self.path = self.run_dir / "metrics.csv"
+    def __init__(self, path: Path, first_columns: list[str]) -> None:
+        self.path, self.first = Path(path), list(first_columns)
         self.columns: list[str] | None = None
-        self.backend = None
-        if backend == "wandb":
-            os.environ.setdefault("WANDB_SILENT", "true")
-            try:
-                from torchrl.record.loggers import WandbLogger
 
-                self.backend = WandbLogger(
-                    exp_name=exp_name,
-                    offline=wandb_mode == "offline",
-                    save_dir=str(self.run_dir),
-                    project=project,
-                    config=config or {},
-                    log_env_packages=False,
-                )
-            except Exception as e:  # wandb could not start at all
-                raise HrlfdError(
-                    f"W&B could not start ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
-                    "use logger=csv"
-                ) from None
-        elif backend == "csv":
-            from torchrl.record.loggers import CSVLogger
-
-            self.backend = CSVLogger(exp_name=exp_name, log_dir=str(self.run_dir / "logs"))
-
-    def log(self, row: dict[str, float]) -> None:
-        new_cols = [k for k in row if self.columns is None or k not in self.columns]
-        if self.columns is None or new_cols:
-            old_rows = self._read_rows() if self.columns is not None else []
-            rest = sorted({*(self.columns or []), *new_cols} - set(FIRST_COLUMNS))
-            self.columns = [*FIRST_COLUMNS, *rest]
-            self._write([dict(zip(self.columns, [""] * len(self.columns))) | r for r in old_rows], mode="w")
-        self._write([{c: _fmt(row.get(c)) for c in self.columns}], mode="a")
-        if self.backend is not None:
-            step = int(row["frames"])
-            self.backend.log_metrics({k: float(v) for k, v in row.items() if _finite(v)}, step=step)
-
-    def _read_rows(self) -> list[dict[str, str]]:
+    def read(self) -> list[dict[str, str]]:
         if not self.path.is_file():
             return []
         with open(self.path, newline="") as f:
             return list(csv.DictReader(f))
+
+    def truncate_after(self, frames: int) -> None:
+        """Keep the rows with ``frames ≤ frames`` (a resumed run logs the later ones again)."""
+        if not self.path.is_file():
+            return
+        with open(self.path, newline="") as f:
+            reader = csv.DictReader(f)
+            header, rows = reader.fieldnames, list(reader)
+        self.columns = list(header) if header else None
+        if self.columns is not None:
+            self._write([r for r in rows if int(float(r["frames"])) <= frames], mode="w")
+
+    def append(self, row: dict[str, Any]) -> None:
+        new_cols = [k for k in row if self.columns is None or k not in self.columns]
+        if self.columns is None or new_cols:
+            old_rows = self.read() if self.columns is not None else []
+            rest = sorted({*(self.columns or []), *new_cols} - set(self.first))
+            self.columns = [*self.first, *rest]
+            self._write([dict.fromkeys(self.columns, "") | r for r in old_rows], mode="w")
+        self._write([{c: _fmt(row.get(c)) for c in self.columns}], mode="a")
 
     def _write(self, rows: list[dict[str, str]], mode: str) -> None:
         """Rewrite (mode "w", header first, atomically) or append rows; fsync so a crash loses no row."""
@@ -91,6 +63,79 @@ class RunLogger:
             os.fsync(f.fileno())
         if mode == "w":
             os.replace(target, self.path)
+
+
+class RunLogger:
+    """Writes one ``metrics.csv`` row per evaluation and mirrors every row to the chosen TorchRL logger.
+
+    ``metrics.csv`` holds what the run computes (deterministic for a seed on CPU, ``wall_s`` aside);
+    ``system.csv`` holds what the machine measures (frames/s, memory, checkpoint size and time). Both are
+    flushed row by row, so a crash loses no logged row. ``resume_frames`` drops the rows logged after a
+    checkpoint, so a resumed run leaves no duplicate and no gap; ``wandb_id`` resumes the same W&B run.
+    Extends nothing: TorchRL's ``WandbLogger``/``CSVLogger`` do the backend work.
+    """
+
+    def __init__(
+        self,
+        run_dir: Path,
+        backend: str = "wandb",
+        *,
+        project: str = "hrlfd",
+        exp_name: str = "run",
+        config: dict[str, Any] | None = None,
+        wandb_mode: str = "offline",
+        wandb_id: str | None = None,
+        resume_frames: int | None = None,
+    ) -> None:
+        if backend not in LOGGERS:
+            raise HrlfdError(f"unknown logger {backend!r}; expected one of {', '.join(LOGGERS)}")
+        self.run_dir = Path(run_dir)
+        self.metrics = CsvTable(self.run_dir / "metrics.csv", FIRST_COLUMNS)
+        self.system = CsvTable(self.run_dir / "system.csv", SYSTEM_COLUMNS)
+        for table in (self.metrics, self.system):
+            if resume_frames is None:
+                table.path.unlink(missing_ok=True)
+            else:
+                table.truncate_after(resume_frames)
+        self.path = self.metrics.path
+        self.backend = None
+        if backend == "wandb":
+            os.environ.setdefault("WANDB_SILENT", "true")
+            try:
+                from torchrl.record.loggers import WandbLogger
+
+                self.backend = WandbLogger(
+                    exp_name=exp_name,
+                    offline=wandb_mode == "offline",
+                    save_dir=str(self.run_dir),
+                    id=wandb_id,
+                    project=project,
+                    config=config or {},
+                    log_env_packages=False,
+                )
+                self.backend.experiment  # noqa: B018  (starts the run now, not at the first row)
+            except Exception as e:  # wandb could not start at all
+                raise HrlfdError(
+                    f"W&B could not start ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
+                    "use logger=csv"
+                ) from None
+        elif backend == "csv":
+            from torchrl.record.loggers import CSVLogger
+
+            self.backend = CSVLogger(exp_name=exp_name, log_dir=str(self.run_dir / "logs"))
+
+    def log(self, row: dict[str, float]) -> None:
+        self.metrics.append(row)
+        self._mirror(row)
+
+    def log_system(self, row: dict[str, float]) -> None:
+        self.system.append(row)
+        self._mirror({f"system/{k}" if k != "frames" else k: v for k, v in row.items()})
+
+    def _mirror(self, row: dict[str, float]) -> None:
+        if self.backend is not None:
+            step = int(row["frames"])
+            self.backend.log_metrics({k: float(v) for k, v in row.items() if _finite(v)}, step=step)
 
     def close(self) -> None:
         if self.backend is not None and hasattr(self.backend, "experiment"):

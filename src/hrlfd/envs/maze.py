@@ -194,6 +194,19 @@ class MazeEnv(EnvBase):
         """The env's own generator (its state belongs in a checkpoint)."""
         return self._gen
 
+    def runtime_state(self) -> dict[str, torch.Tensor]:
+        """Positions, step counters and generator state: what a checkpoint needs to continue the episodes."""
+        return {"pos": self._pos.clone(), "t": self._t.clone(), "generator": self._gen.get_state()}
+
+    def load_runtime_state(self, state: dict[str, torch.Tensor]) -> None:
+        if tuple(state["pos"].shape) != (*self.batch_size, 2):
+            raise ValueError(
+                f"runtime state of shape {tuple(state['pos'].shape)} for batch {self.batch_size}"
+            )
+        self._pos = state["pos"].to(self.device).clone()
+        self._t = state["t"].to(self.device).clone()
+        self._gen.set_state(state["generator"])
+
     def bfs_distance(self, cells: torch.Tensor) -> torch.Tensor:
         """BFS distance to G of integer (row, col) cells of any leading shape."""
         cells = cells.long()
