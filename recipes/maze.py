@@ -16,6 +16,7 @@ import dataclasses
 import functools
 import math
 import os
+import re
 import resource
 import sys
 import time
@@ -190,7 +191,10 @@ class Config:
         require(
             self.logger in LOGGERS, f"unknown logger {self.logger!r}; expected one of {', '.join(LOGGERS)}"
         )
-        require(self.device in DEVICES or self.device.startswith("cuda:"), f"unknown device {self.device!r}")
+        require(
+            self.device in DEVICES or re.fullmatch(r"cuda:\d+", self.device) is not None,
+            f"unknown device {self.device!r}; expected auto, cpu, cuda or cuda:N",
+        )
         if self.uses_demo:
             require(
                 self.demo is not None, f"algo={self.algo} uses the demonstration: set demo=<name or path>"

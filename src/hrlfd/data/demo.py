@@ -251,7 +251,11 @@ def _resolve(name_or_path: str | os.PathLike) -> Path:
     if isinstance(name_or_path, str) and name_or_path in shipped_demos():
         return SHIPPED_DEMO_DIR / f"{name_or_path}.pt"
     path = Path(name_or_path)
-    if not path.is_file():
+    try:
+        is_file = path.is_file()
+    except (OSError, ValueError):  # e.g. an embedded NUL byte or a name too long for the OS
+        is_file = False
+    if not is_file:
         shipped = ", ".join(shipped_demos()) or "none"
         raise DemoError(f"demo file '{path}' not found (shipped demos: {shipped})")
     return path

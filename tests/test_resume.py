@@ -1,0 +1,270 @@
+"""Runs that survive: bit-for-bit seeds, resume after SIGTERM/SIGKILL, atomic checkpoints, lock, numerics guard."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import hrlfd.recipes.maze as maze
+import pytest
+import torch
+
+from hrlfd import checkpoint as ckpt
+from hrlfd.cli import main
+
+# pre-training to 800, the phase change at 800, warm-up 40 transitions, the HL buffer (100) wraps around
+TINY = [
+    "frames=2400",
+    "adj_init_frames=800",
+    "adj_init_epochs=2",
+    "adj_retrain_frames=1200",
+    "adj_epochs=1",
+    "warmup_transitions=40",
+    "eval_every=800",
+    "eval_episodes=4",
+    "hidden=32",
+    "num_envs=4",
+    "rollout_len=20",
+    "progress=false",
+    "man_buffer=100",
+    "checkpoint_every=400",
+    "logger=none",
+    "algo=rbrs",
+]
+
+
+def rows(run_dir: Path, drop=("wall_s",)) -> list[dict[str, str]]:
+    if not (run_dir / "metrics.csv").is_file():
+        return []
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
+
+
+def train(run_dir: Path, *extra: str) -> int:
+    return main(["train", "maze", *TINY, f"run_dir={run_dir}", *extra])
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    torch.set_num_threads(1)
+    run_dir = tmp_path_factory.mktemp("ref") / "run"
+    assert train(run_dir) == 0
+    return run_dir
+
+
+def _stop_at(monkeypatch, frames: int) -> None:
+    """Deliver a 'signal' right after the batch that reaches ``frames`` (what the real handler sets)."""
+    for name in ("_boundary", "_boundary_at_phase_change"):
+        original = getattr(maze.MazeTrainer, name)
+
+        def wrapped(self, *args, _original=original):
+            if self.frames == frames and self.stop_signal is None:
+                self.stop_signal = "SIGTERM"
+            return _original(self, *args)
+
+        monkeypatch.setattr(maze.MazeTrainer, name, wrapped)
+
+
+def test_same_seed_same_metrics_bit_for_bit(tmp_path, reference):
+    assert train(tmp_path / "again") == 0
+    assert rows(tmp_path / "again") == rows(reference)
+    assert train(tmp_path / "other", "seed=1") == 0
+    assert rows(tmp_path / "other") != rows(reference)  # the comparison can fail
+
+
+def test_checkpoints_do_not_perturb_the_run(tmp_path, reference):
+    assert train(tmp_path / "rare", "checkpoint_every=0") == 0
+    assert rows(tmp_path / "rare") == rows(reference)
+
+
+@pytest.mark.parametrize("stop", [400, 800, 1360, 2400], ids=["pretrain", "phase-change", "main", "last"])
+def test_resume_continues_as_if_never_stopped(tmp_path, capsys, monkeypatch, reference, stop):
+    run_dir = tmp_path / "run"
+    with monkeypatch.context() as m:
+        _stop_at(m, stop)
+        assert train(run_dir) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"at frame {stop}" in err[0] and f"--resume {run_dir}" in err[0]
+    assert all(int(r["frames"]) <= stop for r in rows(run_dir))
+    assert main(["train", "--resume", str(run_dir)]) == 0
+    assert rows(run_dir) == rows(reference)  # no duplicate, no missing row, same losses
+    assert (run_dir / "curve.png").is_file()
+
+
+def _popen(run_dir: Path) -> subprocess.Popen:
+    env = {**os.environ, "WANDB_MODE": "offline", "PYTHONWARNINGS": "ignore"}
+    cmd = [sys.executable, "-m", "hrlfd.cli", "train", "maze", *TINY, f"run_dir={run_dir}"]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _wait_for_rows(proc: subprocess.Popen, run_dir: Path, n: int, timeout: float = 120) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and proc.poll() is None:
+        if (run_dir / "metrics.csv").is_file() and len(rows(run_dir)) >= n:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"run produced fewer than {n} rows (exit {proc.poll()})")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_real_signal_then_resume(tmp_path, reference, sig):
+    run_dir = tmp_path / "run"
+    proc = _popen(run_dir)
+    _wait_for_rows(proc, run_dir, 1)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 130
+        assert "checkpoint saved" in err.strip().splitlines()[-1]
+    else:
+        assert proc.returncode == -signal.SIGKILL
+        assert (run_dir / "run.lock").is_file()  # left behind by the killed run: stale, taken over below
+    assert main(["train", "--resume", str(run_dir)]) == 0
+    assert rows(run_dir) == rows(reference)
+    assert not (run_dir / "run.lock").exists()
+
+
+def test_resume_of_a_finished_run_changes_nothing(tmp_path, capsys, reference):
+    before = (reference / "metrics.csv").read_bytes()
+    assert main(["train", "--resume", str(reference)]) == 0
+    assert "already finished" in capsys.readouterr().err
+    assert (reference / "metrics.csv").read_bytes() == before
+
+
+def test_resume_bad_inputs(tmp_path, capsys, reference):
+    assert main(["train", "--resume", str(tmp_path)]) == 2
+    assert "not a run directory" in capsys.readouterr().err
+    assert main(["train", "--resume", str(reference), "seed=3"]) == 2
+    assert "takes its config from its run directory" in capsys.readouterr().err
+    assert main(["train", "maze", f"resume={reference}"]) == 2
+    assert main(["train"]) == 2
+
+
+# ---------------------------------------------------------------------------------------------- checkpoints
+def _buffer(n: int):
+    from tensordict import TensorDict
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(8), batch_size=2)
+    rb.extend(TensorDict({"x": torch.arange(n, dtype=torch.float32)}, batch_size=[n]))
+    return rb
+
+
+def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
+    size, secs = ckpt.save_checkpoint(tmp_path, {"frames": 1}, {"rb": _buffer(11)})  # wraps around
+    assert size > 0 and secs >= 0
+    fresh = _buffer(1)
+    assert ckpt.load_checkpoint(tmp_path, {"rb": fresh})["frames"] == 1
+    assert len(fresh) == 8 and fresh.storage["x"].tolist() == [8, 9, 10, 3, 4, 5, 6, 7]
+    assert fresh.writer._cursor == 3
+
+    def broken(*_a, **_k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(ckpt.torch, "save", broken)
+    with pytest.raises(OSError):
+        ckpt.save_checkpoint(tmp_path, {"frames": 2}, {"rb": _buffer(2)})
+    monkeypatch.undo()
+    assert ckpt.load_checkpoint(tmp_path)["frames"] == 1  # the previous checkpoint survived
+    # killed between the two renames: only checkpoint.old/ is complete
+    os.replace(tmp_path / "checkpoint", tmp_path / "checkpoint.old")
+    assert ckpt.load_checkpoint(tmp_path)["frames"] == 1
+    (tmp_path / "checkpoint.old" / "state.pt").write_bytes(b"garbage")
+    from hrlfd.errors import HrlfdError
+
+    with pytest.raises(HrlfdError, match="cannot be read"):
+        ckpt.load_checkpoint(tmp_path)
+
+
+def test_checkpoint_holds_what_a_run_needs(reference):
+    state = ckpt.load_checkpoint(reference)
+    assert state["phase"] == "done" and state["frames"] == 2400
+    man = state["modules"]["manager_loss"]
+    assert any(k.startswith("actor_target.") for k in man) and any(
+        k.startswith("critics_target.") for k in man
+    )
+    assert set(state["optimizers"]) == {"man_actor", "man_critic", "controller", "adjacency"}
+    assert state["buffers"] == {"hl_buffer": True} and (reference / "checkpoint" / "hl_buffer").is_dir()
+    assert {"torch", "numpy", "python"} <= set(state["rng"])
+    assert state["eval_env"]["pos"].shape == (4, 2) and state["graph"]["cells"].shape[1] == 2
+    rows_ = list(csv.DictReader((reference / "system.csv").read_text().splitlines()))
+    assert float(rows_[-1]["checkpoint_mb"]) > 0 and float(rows_[-1]["rss_mb"]) > 0
+
+
+# ---------------------------------------------------------------------------------------------- lock
+def test_live_run_dir_is_refused_and_stale_lock_taken_over(tmp_path, capsys, reference):
+    from hrlfd.runs import RunLock
+
+    run_dir = tmp_path / "run"
+    with pytest.MonkeyPatch.context() as m:
+        _stop_at(m, 1200)
+        assert train(run_dir) == 130
+    capsys.readouterr()
+    lock = run_dir / "run.lock"
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        lock.write_text(f"{sleeper.pid}\n")
+        assert main(["train", "--resume", str(run_dir)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"in use by a live run (pid {sleeper.pid})" in err[0]
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    assert main(["train", "--resume", str(run_dir)]) == 0  # the dead pid's lock is taken over
+    assert rows(run_dir) == rows(reference)
+    with RunLock(run_dir) as held:
+        assert held.owner() == os.getpid()
+    assert not lock.exists()
+
+
+# ---------------------------------------------------------------------------------------------- numerics, W&B
+def test_non_finite_loss_stops_the_run_naming_term_and_step(tmp_path, capsys, monkeypatch):
+    calls = {"n": 0}
+    original = maze.ControllerA2CLoss.forward
+
+    def poisoned(self, td):
+        out = original(self, td)
+        calls["n"] += 1
+        if calls["n"] >= 5:
+            out.set("loss_critic", out["loss_critic"] * float("nan"))
+        return out
+
+    monkeypatch.setattr(maze.ControllerA2CLoss, "forward", poisoned)
+    run_dir = tmp_path / "run"
+    assert train(run_dir) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "non-finite loss_critic" in err[0] and "controller update" in err[0] and "at frame" in err[0]
+    assert "last good checkpoint is at frame" in err[0] and f"--resume {run_dir}" in err[0]
+    state = ckpt.load_checkpoint(run_dir)
+    for sd in state["modules"].values():
+        assert all(torch.isfinite(v).all() for v in sd.values() if v.is_floating_point())
+
+
+def test_wandb_that_cannot_start_stops_before_training(tmp_path, capsys, monkeypatch):
+    import wandb
+
+    def no_wandb(*_a, **_k):
+        raise RuntimeError("wandb backend unavailable")
+
+    monkeypatch.setattr(wandb, "init", no_wandb)
+    run_dir = tmp_path / "run"
+    assert train(run_dir, "logger=wandb") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "W&B could not start" in err[0] and "logger=csv" in err[0]
+    assert not (run_dir / "metrics.csv").exists()
+
+
+def test_wandb_resumes_the_same_run_id(tmp_path, monkeypatch):
+    run_dir = tmp_path / "run"
+    with monkeypatch.context() as m:
+        _stop_at(m, 1200)
+        assert train(run_dir, "logger=wandb") == 130
+    assert main(["train", "--resume", str(run_dir)]) == 0
+    wandb_id = json.loads((run_dir / "run.json").read_text())["wandb_id"]
+    runs = sorted((run_dir / "wandb").glob("offline-run-*"))
+    assert len(runs) == 2 and all(r.name.endswith(wandb_id) for r in runs)
