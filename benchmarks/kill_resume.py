@@ -59,24 +59,27 @@ def one(out: Path, seed: int, kills: int, extra: list[str], rng: random.Random) 
     t = time.perf_counter()
     subprocess.run(_cmd("maze", *cfg, f"run_dir={ref}"), check=True, capture_output=True)
     ref_wall = time.perf_counter() - t
-    proc = subprocess.Popen(
-        _cmd("maze", *cfg, f"run_dir={run}"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    )
-    kill_at = []
+    kill_at: list[float] = []
     t_total = time.perf_counter()
-    for i in range(kills):
-        delay = rng.uniform(0.05, 0.95) * ref_wall
+    while len(kill_at) < kills:
+        if not kill_at:  # a fresh start (again, if the run finished before its kill)
+            shutil.rmtree(run, ignore_errors=True)
+            t_total = time.perf_counter()
+            argv = _cmd("maze", *cfg, f"run_dir={run}")
+        else:
+            argv = _cmd("--resume", str(run))
+        proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            proc.wait(timeout=delay)  # finished before the kill: nothing to kill this round
+            proc.wait(timeout=rng.uniform(0.05, 0.8) * ref_wall)
+            if kill_at:
+                break  # a later life finished before its kill: the run is done
         except subprocess.TimeoutExpired:
             proc.send_signal(signal.SIGKILL)
             proc.wait()
-            kill_at.append(round(delay, 1))
-        proc = subprocess.Popen(
-            _cmd("--resume", str(run)), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-        )
-        if i == kills - 1:
-            break
+            kill_at.append(round(time.perf_counter() - t_total, 1))
+    proc = subprocess.Popen(
+        _cmd("--resume", str(run)), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
     _, err = proc.communicate()
     total = time.perf_counter() - t_total
     sys_rows = system(run)

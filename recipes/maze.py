@@ -842,6 +842,11 @@ class MazeTrainer:
                 self.run_eval()
             self.phase = "done"
             self.checkpoint(None)
+            info = self.checkpoint_info
+            print(
+                f"checkpoint: {info['checkpoint_mb']:.2f} MB written in {info['checkpoint_s'] * 1000:.0f} ms",
+                file=sys.stderr,
+            )
 
         # artefacts
         marks = [0.0, 0.5, 1.0]

@@ -268,3 +268,15 @@ def test_wandb_resumes_the_same_run_id(tmp_path, monkeypatch):
     wandb_id = json.loads((run_dir / "run.json").read_text())["wandb_id"]
     runs = sorted((run_dir / "wandb").glob("offline-run-*"))
     assert len(runs) == 2 and all(r.name.endswith(wandb_id) for r in runs)
+
+
+def test_multiprocess_collector_run_resumes_without_gaps(tmp_path, reference):
+    """With worker processes the in-flight episodes restart on resume (not bit-exact), but no row is lost."""
+    run_dir = tmp_path / "run"
+    with pytest.MonkeyPatch.context() as m:
+        _stop_at(m, 1200)
+        assert train(run_dir, "num_workers=1") == 130
+    assert main(["train", "--resume", str(run_dir)]) == 0
+    frames = [int(r["frames"]) for r in rows(run_dir)]
+    assert frames == [int(r["frames"]) for r in rows(reference)]
+    assert ckpt.load_checkpoint(run_dir)["phase"] == "done"
