@@ -3,6 +3,22 @@ import os
 import pytest
 import torch
 
+#: A Maze run of 2,400 frames (pre-training to 800, evaluations every 800) that still exercises every phase.
+TINY_MAZE = [
+    "frames=2400",
+    "adj_init_frames=800",
+    "adj_init_epochs=2",
+    "adj_retrain_frames=1200",
+    "adj_epochs=1",
+    "warmup_transitions=40",
+    "eval_every=800",
+    "eval_episodes=4",
+    "hidden=32",
+    "num_envs=4",
+    "rollout_len=20",
+    "progress=false",
+]
+
 os.environ.setdefault("WANDB_MODE", "offline")
 os.environ.setdefault("WANDB_SILENT", "true")
 

@@ -6,24 +6,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import TINY_MAZE
 
 from hrlfd.cli import main
 
-TINY = [
-    "frames=2400",
-    "adj_init_frames=800",
-    "adj_init_epochs=2",
-    "adj_retrain_frames=1200",
-    "adj_epochs=1",
-    "warmup_transitions=40",
-    "eval_every=800",
-    "eval_episodes=4",
-    "hidden=32",
-    "num_envs=4",
-    "rollout_len=20",
-    "progress=false",
-    "man_buffer=500",
-]
+TINY = [*TINY_MAZE, "man_buffer=500"]
 
 
 def _train(tmp_path: Path, capsys, *extra: str) -> Path:

@@ -12,29 +12,13 @@ from pathlib import Path
 import hrlfd.recipes.maze as maze
 import pytest
 import torch
+from conftest import TINY_MAZE
 
 from hrlfd import checkpoint as ckpt
 from hrlfd.cli import main
 
 # pre-training to 800, the phase change at 800, warm-up 40 transitions, the HL buffer (100) wraps around
-TINY = [
-    "frames=2400",
-    "adj_init_frames=800",
-    "adj_init_epochs=2",
-    "adj_retrain_frames=1200",
-    "adj_epochs=1",
-    "warmup_transitions=40",
-    "eval_every=800",
-    "eval_episodes=4",
-    "hidden=32",
-    "num_envs=4",
-    "rollout_len=20",
-    "progress=false",
-    "man_buffer=100",
-    "checkpoint_every=400",
-    "logger=none",
-    "algo=rbrs",
-]
+TINY = [*TINY_MAZE, "man_buffer=100", "checkpoint_every=400", "logger=none", "algo=rbrs"]
 
 
 def rows(run_dir: Path, drop=("wall_s",)) -> list[dict[str, str]]:
@@ -280,3 +264,22 @@ def test_multiprocess_collector_run_resumes_without_gaps(tmp_path, reference):
     frames = [int(r["frames"]) for r in rows(run_dir)]
     assert frames == [int(r["frames"]) for r in rows(reference)]
     assert ckpt.load_checkpoint(run_dir)["phase"] == "done"
+
+
+def test_numerics_checks_name_the_term():
+    from hrlfd.numerics import NonFiniteError, check_grads, check_loss, check_params
+
+    net = torch.nn.Linear(2, 1)
+    assert check_loss("loss_x", 1.5, "frame 3") == 1.5
+    with pytest.raises(NonFiniteError, match=r"non-finite loss_x \(nan\) at frame 3"):
+        check_loss("loss_x", float("nan"), "frame 3")
+    net(torch.ones(1, 2)).sum().backward()
+    check_grads("loss_y", net.parameters(), "frame 4")
+    net.weight.grad[0, 0] = float("inf")
+    with pytest.raises(NonFiniteError, match="gradient of loss_y at frame 4"):
+        check_grads("loss_y", net.parameters(), "frame 4")
+    check_params({"critic": net}, "frame 5")
+    with torch.no_grad():
+        net.bias.fill_(float("nan"))
+    with pytest.raises(NonFiniteError, match="parameter in critic at frame 5"):
+        check_params({"critic": net}, "frame 5")
