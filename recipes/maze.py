@@ -527,7 +527,7 @@ def train(cfg: Config, resume: bool = False) -> Path:
                 save_demo(demo, run_dir / "demo.pt")
         seed_everything(cfg.seed)
         trainer = MazeTrainer(cfg, run_dir, device, demo)
-        state = load_checkpoint(run_dir, trainer.buffers(), map_location=device) if resume else None
+        state = load_checkpoint(run_dir, trainer.buffers()) if resume else None  # CPU: RNG states stay CPU
         if state is not None and state["phase"] == "done" and (run_dir / "curve.png").is_file():
             print(f"run already finished at frame {state['frames']}", file=sys.stderr)
             return run_dir

@@ -98,7 +98,10 @@ def load_collector_state(collector, state: dict[str, Any]) -> None:
     # load_state_dict starts fresh trajectories; the saved carrier continues the old ones instead.
     if "traj_pool" in sd:
         collector._traj_pool.load_state_dict(sd["traj_pool"])
-    collector._carrier.update(state["carrier"])
+    carrier = state["carrier"]
+    if collector._carrier.device is not None:
+        carrier = carrier.to(collector._carrier.device)
+    collector._carrier.update(carrier)
     load_env_runtime_state(collector.env, state["env"])
 
 
