@@ -11,11 +11,9 @@ Run: ``hrlfd train maze algo=rbrs demo=maze_q4 seed=0``.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import math
-import os
 import re
 import resource
 import sys
@@ -66,6 +64,7 @@ from hrlfd.runs import (
     save_config,
     seed_everything,
 )
+from hrlfd.training import Means, RunInterrupted, rss_mb, stop_on_signals, train_adjacency
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 RECIPE = "maze"
@@ -383,28 +382,6 @@ def flat_batches(batch: TensorDict) -> TensorDict:
 
 
 # ---------------------------------------------------------------------------------------------- training pieces
-def train_adjacency(losses, opt, graph: AdjacencyGraph, epochs: int, batch_size: int, device) -> float:
-    """``epochs`` passes of the contrastive loss over all labelled cell pairs; returns the last epoch's mean."""
-    pairs = graph.pairs().to(device)
-    a, b, label = pairs["cell_a"], pairs["cell_b"], pairs["label"]
-    n = label.shape[0]
-    if n == 0:
-        return float("nan")
-    for _ in range(epochs):
-        perm = torch.randperm(n, device=device)
-        total = torch.zeros((), device=device)
-        for start in range(0, n, batch_size):
-            idx = perm[start : start + batch_size]
-            loss, _ = losses.adjacency.contrastive(a[idx], b[idx], label[idx])
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            total += loss.detach()
-    mean = total.item() / math.ceil(n / batch_size)
-    graph.states_since_training = 0
-    return mean
-
-
 _GROUND_TRUTH: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}
 
 
@@ -464,43 +441,6 @@ def controller_update(losses, opts, batch: TensorDict, where: str) -> dict[str, 
     }
 
 
-class _Means:
-    """Running means of the logged training terms between two evaluations."""
-
-    def __init__(self) -> None:
-        self.sums: dict[str, float] = {}
-        self.counts: dict[str, int] = {}
-
-    def add(self, values: dict[str, float]) -> None:
-        for k, v in values.items():
-            self.sums[k] = self.sums.get(k, 0.0) + v
-            self.counts[k] = self.counts.get(k, 0) + 1
-
-    def pop(self) -> dict[str, float]:
-        out = {k: self.sums[k] / self.counts[k] for k in self.sums}
-        self.sums, self.counts = {}, {}
-        return out
-
-    def state_dict(self) -> dict:
-        return {"sums": dict(self.sums), "counts": dict(self.counts)}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.sums, self.counts = dict(state["sums"]), dict(state["counts"])
-
-
-class RunInterrupted(KeyboardInterrupt):
-    """SIGINT/SIGTERM: the run stopped at a batch boundary after writing a checkpoint."""
-
-
-def _rss_mb() -> float:
-    """Current resident set size (Linux ``/proc/self/statm``; peak RSS elsewhere)."""
-    try:
-        with open("/proc/self/statm") as f:
-            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-    except (OSError, ValueError, IndexError):
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-
-
 # ---------------------------------------------------------------------------------------------- the loop
 def train(cfg: Config, resume: bool = False) -> Path:
     """Train one agent; returns the run directory (config, metrics.csv, checkpoint, W&B run, curve.png).
@@ -542,32 +482,11 @@ def train(cfg: Config, resume: bool = False) -> Path:
             resume_frames=None if state is None else state["frames"],
         )
         try:
-            with _stop_on_signals(trainer):
+            with stop_on_signals(trainer):
                 trainer.run(logger, state)
         finally:
             logger.close()
     return run_dir
-
-
-@contextlib.contextmanager
-def _stop_on_signals(trainer: MazeTrainer):
-    """SIGINT/SIGTERM ask the trainer to checkpoint and stop at the next batch boundary."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, _frame):
-        trainer.stop_signal = signal.Signals(signum).name
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 class MazeTrainer:
@@ -593,7 +512,7 @@ class MazeTrainer:
         if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
             self.graph.add_trajectory(demo.states[:, :2])
         self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
-        self.means = _Means()
+        self.means = Means()
         self.phase = "pretrain"
         self.frames, self.phase_start = 0, 0
         self.next_eval, self.n_man_updates = cfg.eval_every, 0
@@ -709,7 +628,7 @@ class MazeTrainer:
                 "frames": self.frames,
                 "wall_s": wall,
                 "fps": self.frames / max(wall, 1e-9),
-                "rss_mb": _rss_mb(),
+                "rss_mb": rss_mb(),
                 "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                 **self.checkpoint_info,
             }

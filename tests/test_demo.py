@@ -171,7 +171,7 @@ BAD_FILES = {
     ),
     "subgoal dim": (dict(subgoals=torch.zeros(4, 3)), "subgoals must have 2 dims"),
     "state dim": (dict(states=torch.tensor([[11.0, 1.0, 0.0]] * 4)), "states must have 2 dims"),
-    "unknown env": (dict(env_id="hrlfd/Nope-v0"), "unknown env_id 'hrlfd/Nope-v0' (known: 'hrlfd/Maze-v0'"),
+    "unknown env": (dict(env_id="hrlfd/Nope-v0"), "unknown env_id 'hrlfd/Nope-v0' (known: "),
     "subgoal kind": (dict(subgoal_kind="egocentric"), "subgoal_kind"),
     "metadata": (dict(metadata={"quality": 1, 2: "x"}), "metadata key 2"),
     "not a demo": (dict(format="something-else"), "not an hrlfd demo"),

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 from hrlfd.recipes.maze import Config
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -208,6 +209,17 @@ INT_FIELDS = sorted(n for n, f in FIELDS.items() if f.type in (int, "int"))
 YAML_WORDS = {"true", "false", "yes", "no", "on", "off", "null", "none", "nan", "inf", "y", "n", "~"}
 word = st.from_regex(r"\A[a-zA-Z]{1,10}\Z").filter(lambda s: s.lower() not in YAML_WORDS)
 SHIPPED = ("maze_q3", "maze_q4", "maze_q5")
+
+
+def _not_a_shipped_name(text: str) -> bool:
+    """What YAML makes of ``text`` is not a shipped demo name (``'maze_q4'``, ``maze_q4 `` would be valid)."""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return True
+    return not (isinstance(value, str) and value.strip() in SHIPPED)
+
+
 bad_device = st.one_of(
     word.filter(lambda s: s not in ("auto", "cpu", "cuda")), st.from_regex(r"\Acuda:[a-z]{1,4}\Z")
 )
@@ -273,7 +285,7 @@ def bad_overrides(draw) -> list[str]:
     elif kind == "device":
         bad = f"device={draw(bad_device)}"
     elif kind == "demo":
-        bad = f"demo={draw(st.text(max_size=20).filter(lambda t: t not in SHIPPED))} algo=rbrs"
+        bad = f"demo={draw(st.text(max_size=20).filter(_not_a_shipped_name))} algo=rbrs"
     elif kind == "warmup":
         buf = draw(st.integers(1, 1000))
         bad = f"man_buffer={buf} warmup_transitions={draw(st.integers(buf + 1, 10**6))}"
@@ -285,7 +297,13 @@ def bad_overrides(draw) -> list[str]:
     return bad.split(" ")
 
 
-def test_fuzz_impossible_configs():
+def test_fuzz_impossible_configs(monkeypatch):
+    import hrlfd.recipes.maze as maze
+
+    def no_training(*_a, **_k):
+        raise AssertionError("a generated config was valid and reached training")
+
+    monkeypatch.setattr(maze.MazeTrainer, "__init__", no_training)
     seen = {"n": 0}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

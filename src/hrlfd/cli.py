@@ -16,8 +16,13 @@ from types import ModuleType
 from hrlfd.errors import HrlfdError
 
 #: The one place that lists the recipes (module under ``hrlfd.recipes``, shipped from the top-level ``recipes/``).
-RECIPES: dict[str, str] = {"maze": "hrlfd.recipes.maze"}
-DEMO_TASKS = ("maze",)
+RECIPES: dict[str, str] = {
+    "maze": "hrlfd.recipes.maze",
+    "ant_maze": "hrlfd.recipes.ant_maze",
+    "ant_gather": "hrlfd.recipes.ant_gather",
+}
+DEMO_TASKS = ("maze",)  # demo make
+IMPORT_TASKS = ("maze", "ant_maze", "ant_gather")  # demo import (the authors' NumPy files)
 
 
 def recipe_module(name: str) -> ModuleType:
@@ -119,13 +124,25 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(demos.summarize_demo(demo))
         print(f"demo: {out}")
     elif args.demo_cmd == "import":
-        if args.task not in DEMO_TASKS:
-            raise HrlfdError(f"unknown demo task {args.task!r}; expected one of {', '.join(DEMO_TASKS)}")
-        demo = demos.import_authors_maze(args.states, args.actions, args.subgoals)
+        if args.task not in IMPORT_TASKS:
+            raise HrlfdError(f"unknown demo task {args.task!r}; expected one of {', '.join(IMPORT_TASKS)}")
+        if args.task == "maze":
+            if args.actions is None:
+                raise HrlfdError("the Maze import needs --actions")
+            demo = demos.import_authors_maze(args.states, args.actions, args.subgoals)
+        else:
+            from hrlfd.data.ant_demos import import_authors_ant
+            from hrlfd.envs.ant_registration import ANT_GATHER_ENV_ID, ANT_MAZE_ENV_ID
+
+            env_id = ANT_MAZE_ENV_ID if args.task == "ant_maze" else ANT_GATHER_ENV_ID
+            demo = import_authors_ant(args.states, args.subgoals, args.actions, env_id=env_id)
         demos.save_demo(demo, args.out)
         print(demos.summarize_demo(demo))
         print(f"demo: {args.out}")
     elif args.demo_cmd == "show":
+        from hrlfd.data.ant_demos import register_ant_validators
+
+        register_ant_validators()
         demo = demos.load_demo(args.demo)
         print(demos.summarize_demo(demo))
         if args.png:
@@ -158,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     im = dsub.add_parser("import", help="import the authors' three-file NumPy format")
     im.add_argument("task")
     im.add_argument("--states", required=True)
-    im.add_argument("--actions", required=True)
+    im.add_argument("--actions", default=None, help="required for the Maze; optional for the Ant tasks")
     im.add_argument("--subgoals", required=True)
     im.add_argument("--out", required=True)
     sh = dsub.add_parser("show", help="summary (and picture) of a demo")

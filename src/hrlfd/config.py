@@ -35,9 +35,6 @@ def parse_config(schema: type[T], overrides: list[str] | dict[str, Any] | None =
                     raise HrlfdError(f"override {item!r} is not of the form key=value")
             merged = OmegaConf.merge(base, OmegaConf.from_dotlist(items))
         cfg = OmegaConf.to_object(merged)
-    except (yaml.YAMLError, ValueError, TypeError) as e:  # what YAML makes of an unparsable value
-        msg = " ".join(str(e).split())[:160]
-        raise HrlfdError(f"bad config override ({type(e).__name__}: {msg})") from None
     except OmegaConfBaseException as e:
         msg = str(e).splitlines()[0]
         if "Key '" in msg and "not in" in msg:
@@ -48,6 +45,9 @@ def parse_config(schema: type[T], overrides: list[str] | dict[str, Any] | None =
         raise HrlfdError(
             f"bad value for config key {key!r}: {msg}" if key else f"bad config: {msg}"
         ) from None
+    except (yaml.YAMLError, ValueError, TypeError) as e:  # what YAML makes of an unparsable value
+        msg = " ".join(str(e).split())[:160]
+        raise HrlfdError(f"bad config override ({type(e).__name__}: {msg})") from None
     validate = getattr(cfg, "validate", None)
     if validate is not None:
         validate()

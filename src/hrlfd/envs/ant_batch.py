@@ -167,6 +167,41 @@ class _AntBatchEnv(EnvBase):
         """Live (N, 14) view of the simulations' ``qvel``."""
         return self._qvel
 
+    # ---- checkpoints ----------------------------------------------------------------------------------------------
+    def runtime_state(self) -> dict:
+        """What a checkpoint needs to continue the N episodes exactly: the simulations' ``mjSTATE_INTEGRATION``
+        rows (qpos, qvel, act, warm start, ctrl, time, …), the step counters, the generators and the task's own
+        state (:meth:`_task_state`). Plain NumPy / Python values (``hrlfd.checkpoint`` pickles them)."""
+        return {
+            "sim_state": np.array(self.sim.state, copy=True),
+            "t": self._t.copy(),
+            "rngs": [r.bit_generator.state for r in self._rngs],
+            **self._task_state(),
+        }
+
+    def load_runtime_state(self, state: dict) -> None:
+        """Inverse of :meth:`runtime_state`; the derived fields (``xpos`` …) are recomputed by ``mj_forward``."""
+        sim_state = np.asarray(state["sim_state"])
+        if sim_state.shape != (self.num_envs, self.sim.nstate):
+            raise ValueError(
+                f"runtime state of shape {sim_state.shape} for {self.num_envs} simulations of "
+                f"{self.sim.nstate} state entries"
+            )
+        self.sim.state[...] = sim_state  # in place: ``state`` is the rows array the batch steps
+        self.sim.forward()
+        self._t = np.array(state["t"], dtype=np.int64, copy=True)
+        rngs = [np.random.default_rng() for _ in range(self.num_envs)]
+        for r, st in zip(rngs, state["rngs"]):
+            r.bit_generator.state = st
+        self._rngs = rngs
+        self._load_task_state(state)
+
+    def _task_state(self) -> dict:
+        return {}
+
+    def _load_task_state(self, state: dict) -> None:
+        pass
+
     def place_ant(self, env_id: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Write env ``env_id``'s ``qpos``/``qvel`` and run ``mj_forward`` on it (the single env's ``set_state``)."""
         self._qpos[env_id] = qpos
@@ -232,6 +267,12 @@ class AntMazeBatchEnv(_AntBatchEnv):
     def goal(self) -> np.ndarray:
         """The (N, 2) goals of the current episodes."""
         return self._goal
+
+    def _task_state(self) -> dict:
+        return {"goal": self._goal.copy()}
+
+    def _load_task_state(self, state: dict) -> None:
+        self._goal = np.array(state["goal"], dtype=np.float64, copy=True)
 
     def _observe(self) -> tuple[dict[str, torch.Tensor], np.ndarray]:
         self._write_ant_obs()
@@ -336,6 +377,18 @@ class AntGatherBatchEnv(_AntBatchEnv):
     def torso_xy(self) -> np.ndarray:
         """(N, 2) torso positions that catch and sense (``xpos`` of the torso, as the single env)."""
         return self._xpos[:, self.torso_id, :2]
+
+    def _task_state(self) -> dict:
+        return {
+            "objects_xy": self.objects_xy.copy(),
+            "objects_is_apple": self.objects_is_apple.copy(),
+            "objects_alive": self.objects_alive.copy(),
+        }
+
+    def _load_task_state(self, state: dict) -> None:
+        self.objects_xy = np.array(state["objects_xy"], dtype=np.float64, copy=True)
+        self.objects_is_apple = np.array(state["objects_is_apple"], dtype=bool, copy=True)
+        self.objects_alive = np.array(state["objects_alive"], dtype=bool, copy=True)
 
     def place_objects(self, env_id: int, xy: np.ndarray, is_apple: np.ndarray) -> None:
         """Replace env ``env_id``'s objects (``n_apples + n_bombs`` of them, all alive)."""

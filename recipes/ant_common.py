@@ -1,0 +1,867 @@
+"""The continuous two-level agent of HRAC / HRLfD-RbRS on the MuJoCo Ant tasks, shared by two recipes.
+
+``recipes/ant_maze.py`` and ``recipes/ant_gather.py`` are this module with their task's defaults. The agent
+(algorithm.md §1, §2, §3, §8):
+
+* a TD3 manager proposing a relative subgoal g ∈ [−10, 10]² every k = 10 steps from (s, G) (Gather: s only),
+  explored with N(0, 1) noise; its k-step transitions are relabelled by HIRO's off-policy correction
+  (:mod:`hrlfd.modules.correction`) and its actor carries HRAC's adjacency hinge (η₂) and the paper's
+  reachability hinge (η₁) (:class:`hrlfd.losses.ManagerLoss`);
+* a TD3 controller acting on (s̄, g) — s̄ the state with x, y zeroed — with ±30 actions, N(0, 1) exploration
+  noise and the intrinsic reward −‖φ(s) + g − φ(s')‖, plus the similarity shaping λF^D in its TD target
+  (:class:`hrlfd.losses.controller_td3.ControllerTD3Loss`);
+* the adjacency network ψ on rounded (x, y) cells, retrained every 50 000 frames (HRAC's trajectory buffer).
+
+Both levels update as HRAC does per 500-step episode (500 controller and 50 manager iterations), here spread over
+the collector batches: ``ctrl_updates_per_frame`` = 1 and ``man_updates_per_frame`` = 1/10.
+
+HRAC quirks (algorithm.md §1.11): the controller stores the subgoal it acted on (the clean form of Q1);
+``inner_dones`` ends bootstrapping at the last step of each segment (the intended form of Q2);
+``time_limit_terminal`` (default, Q3) treats the 500-step time-out as terminal in both levels; the adjacency hinge is
+on from the first update with an untrained ψ (Q4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import resource
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import Compose, RewardSum, TransformedEnv
+from torchrl.modules import AdditiveGaussianModule
+
+from hrlfd.checkpoint import (
+    checkpoint_path,
+    collector_state,
+    env_runtime_state,
+    load_checkpoint,
+    load_collector_state,
+    load_env_runtime_state,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
+from hrlfd.config import apply_algo_preset, require
+from hrlfd.data.adjacency import AdjacencyGraph
+from hrlfd.envs.ant_batch import AntGatherBatchEnv, AntMazeBatchEnv
+from hrlfd.envs.ant_gather import ANT_GATHER_ENV_ID, ANT_GATHER_OBS_DIM
+from hrlfd.envs.ant_maze import ANT_MAZE_ENV_ID, ANT_MAZE_OBS_DIM
+from hrlfd.envs.ant_model import CTRL_LIMIT, N_ACTUATORS
+from hrlfd.errors import HrlfdError
+from hrlfd.evaluate import evaluate
+from hrlfd.losses.adjacency import AdjacencyLoss
+from hrlfd.losses.controller_td3 import ControllerTD3Loss
+from hrlfd.losses.manager import ManagerLoss
+from hrlfd.modules.correction import off_policy_subgoal_correction
+from hrlfd.modules.hierarchical import ManagerStep
+from hrlfd.modules.masking import MaskedObservation
+from hrlfd.modules.networks import AdjacencyNetwork, ScaledSquash, mlp
+from hrlfd.modules.similarity import SimilarityPotential
+from hrlfd.numerics import NonFiniteError, check_grads, check_loss, check_params
+from hrlfd.run_logging import LOGGERS, RunLogger
+from hrlfd.runs import (
+    DEVICES,
+    RunLock,
+    create_run_dir,
+    resolve_device,
+    run_info,
+    save_config,
+    seed_everything,
+)
+from hrlfd.training import Means, RunInterrupted, rss_mb, stop_on_signals, train_adjacency
+from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
+
+
+# ---------------------------------------------------------------------------------------------- the tasks
+@dataclass(frozen=True)
+class AntTask:
+    """What differs between the two Ant tasks: env, state width, whether the manager sees a desired goal."""
+
+    name: str
+    env_id: str
+    obs_dim: int
+    has_goal: bool  # Ant Maze: the manager sees (s, G); Ant Gather: s only (goal_dim = 0)
+
+    def base_env(self, cfg: AntConfig, batch: int, seed: int, evaluate: bool = False):
+        if self.has_goal:
+            return AntMazeBatchEnv(
+                batch,
+                evaluate=evaluate,
+                terminate_on_success=evaluate,  # HRAC's evaluation stops an episode at its first success
+                max_episode_steps=cfg.max_steps,
+                nthread=cfg.nthread,
+                seed=seed,
+            )
+        return AntGatherBatchEnv(batch, max_episode_steps=cfg.max_steps, nthread=cfg.nthread, seed=seed)
+
+    @property
+    def manager_keys(self) -> list[str]:
+        return ["observation", "desired_goal"] if self.has_goal else ["observation"]
+
+
+TASKS = {
+    "ant_maze": AntTask("ant_maze", ANT_MAZE_ENV_ID, ANT_MAZE_OBS_DIM, True),
+    "ant_gather": AntTask("ant_gather", ANT_GATHER_ENV_ID, ANT_GATHER_OBS_DIM, False),
+}
+
+
+@dataclass
+class AntConfig:
+    """Every knob of the Ant recipes (HRAC's table 1.10 defaults); ``None`` coefficients come from ``algo``."""
+
+    recipe: str = "ant_maze"
+    algo: str = "rbrs"  # hrl0 | hrac | hrl_rs | rbrs
+    seed: int = 0
+    frames: int = 5_000_000
+    demo: str | None = None  # path of an hrlfd demo of the task (no Ant demo ships); needed by hrl_rs / rbrs
+    device: str = "auto"  # auto | cpu | cuda | cuda:N
+    logger: str = "wandb"  # wandb (offline) | csv | none
+    wandb_mode: str = "offline"
+    project: str = "hrlfd"
+    run_dir: str | None = None
+    progress: bool = True
+    threads: int = 1
+    # collection
+    num_envs: int = 4
+    rollout_len: int = 50  # frames per batch = num_envs · rollout_len
+    nthread: int = 1  # MuJoCo batch threads (the caller's included)
+    k: int = 10  # manager_propose_freq
+    max_steps: int = 500
+    # the three terms (None: from the algo preset)
+    eta_adjacency: float | None = None  # η₂
+    eta_reachability: float | None = None  # η₁
+    shaping: float | None = None  # λ
+    m: float = 10.0  # reachability radius in steps; c = m / k
+    epsilon: float = 1.1  # ε_k = (r_margin_pos + r_margin_neg) / 2
+    sim_sigma_s: float = 1.0  # Φ: kernel width on φ(s) = (x, y)
+    sim_sigma_g: float = 2.0  # Φ: kernel width on the relative subgoal
+    sim_sigma_a: float = 15.0  # Φ: kernel width on the ±30 actions
+    sim_subgoal_weight: float = 2.0  # w > 1 weighs the subgoal more (paper)
+    sim_use_actions: bool = True  # False: Φ ignores actions (also when the demo has none)
+    ctrl_lookahead_correction: bool = True  # actor maximises Q + λΦ (Wiewiora 2003)
+    # manager (TD3, relative subgoals)
+    subgoal_scale: float = 10.0
+    man_lr_actor: float = 1e-4
+    man_lr_critic: float = 1e-3
+    man_weight_decay: float = 1e-4
+    man_gamma: float = 0.99
+    man_tau: float = 0.005
+    man_batch: int = 128
+    man_buffer: int = 200_000
+    man_noise: float = 1.0
+    man_policy_noise: float = 0.2
+    man_noise_clip: float = 0.5
+    man_rew_scale: float = 0.1
+    man_updates_per_frame: float = 0.1  # 1 / train_manager_freq
+    man_candidates: int = 10  # Gaussian candidates of the off-policy correction (+ stored g + Δ)
+    off_policy_correction: bool = True
+    # controller (TD3 on (s̄, g))
+    ctrl_lr_actor: float = 1e-4
+    ctrl_lr_critic: float = 1e-3
+    ctrl_weight_decay: float = 1e-4
+    ctrl_gamma: float = 0.95
+    ctrl_tau: float = 0.005
+    ctrl_batch: int = 128
+    ctrl_buffer: int = 200_000
+    ctrl_noise: float = 1.0
+    ctrl_policy_noise: float = 0.2
+    ctrl_noise_clip: float = 0.5
+    ctrl_rew_scale: float = 1.0
+    ctrl_updates_per_frame: float = 1.0
+    inner_dones: bool = False
+    time_limit_terminal: bool = True  # HRAC Q3: the time-out is terminal in both buffers
+    learning_starts: int = 500  # frames before the first update (HRAC: after the first episode)
+    # adjacency network
+    adj_retrain_frames: int = 50_000  # traj_buffer_size
+    adj_epochs: int = 25
+    adj_lr: float = 2e-4
+    adj_batch: int = 64
+    adj_margin_pos: float = 1.0
+    adj_margin_neg: float = 1.2
+    adj_capacity: int = 1500
+    adj_demo_trajectory: bool = True  # the demo's own trajectory labels k-step adjacency too (when used)
+    hidden: int = 300
+    # evaluation
+    eval_every: int = 5_000
+    eval_episodes: int = 5
+    # checkpoints (also written at frame 0, at the end and on SIGINT/SIGTERM)
+    checkpoint_every: int = 50_000  # frames; 0 = only those
+
+    @property
+    def task(self) -> AntTask:
+        return TASKS[self.recipe]
+
+    @property
+    def uses_demo(self) -> bool:
+        """True when a demonstration term is on (η₁ > 0 or λ > 0)."""
+        return bool(self.eta_reachability) or bool(self.shaping)
+
+    def validate(self) -> None:
+        apply_algo_preset(self)
+        require(
+            self.recipe in TASKS, f"unknown Ant recipe {self.recipe!r}; expected one of {', '.join(TASKS)}"
+        )
+        require(self.frames > 0, f"frames must be > 0, got {self.frames}")
+        require(self.k >= 1, f"k must be ≥ 1, got {self.k}")
+        for name in (
+            "eta_adjacency",
+            "eta_reachability",
+            "shaping",
+            "m",
+            "man_noise",
+            "ctrl_noise",
+            "man_policy_noise",
+            "ctrl_policy_noise",
+            "man_noise_clip",
+            "ctrl_noise_clip",
+            "man_weight_decay",
+            "ctrl_weight_decay",
+            "man_updates_per_frame",
+            "ctrl_updates_per_frame",
+            "man_rew_scale",
+            "ctrl_rew_scale",
+        ):
+            require(getattr(self, name) >= 0, f"{name} must be ≥ 0, got {getattr(self, name)}")
+        for name in (
+            "epsilon",
+            "subgoal_scale",
+            "sim_sigma_s",
+            "sim_sigma_g",
+            "sim_sigma_a",
+            "man_lr_actor",
+            "man_lr_critic",
+            "ctrl_lr_actor",
+            "ctrl_lr_critic",
+            "adj_lr",
+        ):
+            require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
+        for name in (
+            "num_envs",
+            "rollout_len",
+            "nthread",
+            "max_steps",
+            "man_batch",
+            "man_buffer",
+            "ctrl_batch",
+            "ctrl_buffer",
+            "adj_batch",
+            "adj_capacity",
+            "eval_every",
+            "eval_episodes",
+            "threads",
+            "hidden",
+        ):
+            require(getattr(self, name) >= 1, f"{name} must be ≥ 1, got {getattr(self, name)}")
+        for name in ("man_gamma", "ctrl_gamma", "man_tau", "ctrl_tau"):
+            require(0 <= getattr(self, name) <= 1, f"{name} must lie in [0, 1], got {getattr(self, name)}")
+        require(self.sim_subgoal_weight >= 0, "sim_subgoal_weight must be ≥ 0")
+        require(self.man_candidates >= 0, f"man_candidates must be ≥ 0, got {self.man_candidates}")
+        require(self.learning_starts >= 0, "learning_starts must be ≥ 0")
+        require(self.checkpoint_every >= 0, f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
+        require(self.adj_retrain_frames >= 0 and self.adj_epochs >= 0, "adjacency schedule must be ≥ 0")
+        require(self.adj_margin_neg >= self.adj_margin_pos >= 0, "need 0 ≤ adj_margin_pos ≤ adj_margin_neg")
+        require(
+            self.logger in LOGGERS, f"unknown logger {self.logger!r}; expected one of {', '.join(LOGGERS)}"
+        )
+        require(
+            self.device in DEVICES or re.fullmatch(r"cuda:\d+", self.device) is not None,
+            f"unknown device {self.device!r}; expected auto, cpu, cuda or cuda:N",
+        )
+        if self.uses_demo:
+            require(self.demo is not None, f"algo={self.algo} uses the demonstration: set demo=<path>")
+
+
+# ---------------------------------------------------------------------------------------------- factories
+def make_env(cfg: AntConfig, batch: int, seed: int, *, evaluate: bool = False) -> TransformedEnv:
+    """Batched Ant task (on the CPU: MuJoCo) + the two-level transforms with relative subgoals."""
+    task = cfg.task
+    return TransformedEnv(
+        task.base_env(cfg, batch, seed, evaluate),
+        Compose(
+            SubgoalTransition(cfg.k, 2, relative=True),
+            IntrinsicReward("distance", 2, relative=True, scale=cfg.ctrl_rew_scale),
+            SegmentAggregator(cfg.k, task.obs_dim, (N_ACTUATORS,), action_dtype=torch.float32),
+            RewardSum(in_keys=["reward"]),
+        ),
+    )
+
+
+def make_agent(cfg: AntConfig, device: torch.device) -> SimpleNamespace:
+    """Manager actor/critics, controller actor/critics (blind to x, y), ψ and the two hierarchical policies."""
+    task, h = cfg.task, cfg.hidden
+    man_in = task.obs_dim + (2 if task.has_goal else 0)
+    s = torch.full((2,), cfg.subgoal_scale)
+    a_max = torch.full((N_ACTUATORS,), float(CTRL_LIMIT))
+    manager = TensorDictModule(
+        ScaledSquash(mlp(man_in, 2, h), -s, s, "tanh"), in_keys=task.manager_keys, out_keys=["action"]
+    )
+    man_critics = [mlp(man_in + 2, 1, h) for _ in range(2)]
+    ctrl_actor = MaskedObservation(ScaledSquash(mlp(task.obs_dim + 2, N_ACTUATORS, h), -a_max, a_max, "tanh"))
+    ctrl_critics = [MaskedObservation(mlp(task.obs_dim + 2 + N_ACTUATORS, 1, h)) for _ in range(2)]
+    controller = TensorDictModule(ctrl_actor, in_keys=["observation", "subgoal"], out_keys=["action"])
+    action_spec = Bounded(low=-a_max, high=a_max, shape=(N_ACTUATORS,))
+    noise = AdditiveGaussianModule(
+        action_spec, sigma_init=cfg.ctrl_noise, sigma_end=cfg.ctrl_noise, annealing_num_steps=1
+    )
+    gate = ManagerStep(manager, low=-s, high=s, relative=True, noise_std=cfg.man_noise, mode="noisy")
+    eval_gate = ManagerStep(manager, low=-s, high=s, relative=True, mode="deterministic")
+    anet = AdjacencyNetwork(2)
+    agent = SimpleNamespace(
+        manager=manager,
+        man_critics=man_critics,
+        ctrl_actor=ctrl_actor,
+        ctrl_critics=ctrl_critics,
+        controller=controller,
+        anet=anet,
+        gate=gate,
+        policy=TensorDictSequential(gate, controller, noise),
+        eval_policy=TensorDictSequential(eval_gate, controller),
+        subgoal_scale=s,
+    )
+    for mod in (manager, *man_critics, *ctrl_critics, controller, anet, agent.policy, agent.eval_policy):
+        mod.to(device)
+    return agent
+
+
+def make_losses(cfg: AntConfig, agent: SimpleNamespace, demo, device) -> SimpleNamespace:
+    task, s = cfg.task, agent.subgoal_scale
+    man = ManagerLoss(
+        agent.manager.module,
+        agent.man_critics,
+        adjacency_network=agent.anet,
+        demo_goals=None if demo is None or not cfg.eta_reachability else demo.states[:, :2],
+        eta_adjacency=cfg.eta_adjacency,
+        eta_reachability=cfg.eta_reachability,
+        epsilon=cfg.epsilon,
+        reach_c=cfg.m / cfg.k,
+        relative=True,
+        input_keys=task.manager_keys,
+        action_low=-s,
+        action_high=s,
+        gamma=cfg.man_gamma,
+        policy_noise=cfg.man_policy_noise,
+        noise_clip=cfg.man_noise_clip,
+        loss_function="smooth_l1",
+    )
+    potential = None
+    if demo is not None and cfg.shaping > 0:
+        potential = SimilarityPotential(
+            demo.states,
+            demo.subgoals,
+            demo.actions if cfg.sim_use_actions else None,
+            sigma_s=cfg.sim_sigma_s,
+            sigma_g=cfg.sim_sigma_g,
+            sigma_a=cfg.sim_sigma_a,
+            subgoal_weight=cfg.sim_subgoal_weight,
+        )
+    a_max = torch.full((N_ACTUATORS,), float(CTRL_LIMIT))
+    ctrl = ControllerTD3Loss(
+        agent.ctrl_actor,
+        agent.ctrl_critics,
+        potential=potential,
+        shaping_coef=cfg.shaping,
+        inner_dones=cfg.inner_dones,
+        lookahead_correction=cfg.ctrl_lookahead_correction,
+        action_low=-a_max,
+        action_high=a_max,
+        gamma=cfg.ctrl_gamma,
+        policy_noise=cfg.ctrl_policy_noise,
+        noise_clip=cfg.ctrl_noise_clip,
+        loss_function="smooth_l1",
+    )
+    if cfg.time_limit_terminal:
+        man.set_keys(terminated="done")
+        ctrl.set_keys(terminated="done")
+    adj = AdjacencyLoss(agent.anet, margin_pos=cfg.adj_margin_pos, margin_neg=cfg.adj_margin_neg)
+    return SimpleNamespace(manager=man.to(device), controller=ctrl.to(device), adjacency=adj)
+
+
+def make_optimizers(cfg: AntConfig, losses: SimpleNamespace) -> dict[str, torch.optim.Optimizer]:
+    """Adam everywhere; weight decay 1e-4 on both levels' critics only (HRAC)."""
+    man, ctrl = losses.manager, losses.controller
+    return {
+        "man_actor": torch.optim.Adam(man.actor_parameters(), lr=cfg.man_lr_actor),
+        "man_critic": torch.optim.Adam(
+            man.critic_parameters(), lr=cfg.man_lr_critic, weight_decay=cfg.man_weight_decay
+        ),
+        "ctrl_actor": torch.optim.Adam(ctrl.actor_parameters(), lr=cfg.ctrl_lr_actor),
+        "ctrl_critic": torch.optim.Adam(
+            ctrl.critic_parameters(), lr=cfg.ctrl_lr_critic, weight_decay=cfg.ctrl_weight_decay
+        ),
+        "adjacency": torch.optim.Adam(losses.adjacency.parameters(), lr=cfg.adj_lr),
+    }
+
+
+def make_collector(cfg: AntConfig, env: TransformedEnv, policy, total_frames: int, device: torch.device):
+    """A single-process TorchRL ``Collector`` (the env steps N ants at once; its state checkpoints exactly).
+    The env lives on the CPU (MuJoCo); on CUDA the policy runs and the batches are stored on the GPU."""
+    kwargs = (
+        {}
+        if device.type == "cpu"
+        else {"env_device": "cpu", "policy_device": device, "storing_device": device}
+    )
+    return Collector(
+        env,
+        policy,
+        frames_per_batch=cfg.num_envs * cfg.rollout_len,
+        total_frames=total_frames,
+        auto_register_policy_transforms=False,
+        **kwargs,
+    )
+
+
+def make_buffers(cfg: AntConfig, device: torch.device) -> dict[str, TensorDictReplayBuffer]:
+    """Low-level (every step) and high-level (every segment) buffers, uniform sampling with replacement."""
+    return {
+        "ll_buffer": TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.ctrl_buffer, device=device), batch_size=cfg.ctrl_batch
+        ),
+        "hl_buffer": TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
+        ),
+    }
+
+
+LOW_LEVEL_KEYS = [
+    "observation",
+    "subgoal",
+    "action",
+    ("next", "observation"),
+    ("next", "subgoal"),
+    ("next", "intrinsic_reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+    ("next", "replan"),
+]
+
+
+def low_level_transitions(batch: TensorDict) -> TensorDict:
+    """Every row of a collector batch as a controller transition (s, g, a, r^l, s', g', flags), flattened."""
+    return batch.select(*LOW_LEVEL_KEYS).reshape(-1)
+
+
+def high_level_transitions(batch: TensorDict, task: AntTask, reward_scale: float) -> TensorDict:
+    """The rows that end a segment as manager transitions (s, [G], g, R·scale, s', [G], done, obs/action seq)."""
+    rows = batch[batch["next", "replan"].squeeze(-1)]
+    seg = rows["next", "segment"]
+    data = {
+        "observation": seg["observation"],
+        "action": seg["subgoal"],
+        "obs_seq": seg["obs_seq"],
+        "action_seq": seg["action_seq"],
+        "length": seg["length"],
+        ("next", "observation"): rows["next", "observation"],
+        ("next", "reward"): seg["reward"] * reward_scale,
+        ("next", "done"): rows["next", "done"],
+        ("next", "terminated"): rows["next", "terminated"],
+    }
+    if task.has_goal:
+        data["desired_goal"] = rows["desired_goal"]
+        data[("next", "desired_goal")] = rows["next", "desired_goal"]
+    return TensorDict(data, batch_size=rows.batch_size)
+
+
+# ---------------------------------------------------------------------------------------------- updates
+def _step(opt: torch.optim.Optimizer, loss: torch.Tensor, params, name: str, where: str) -> None:
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    check_grads(name, params, where)
+    opt.step()
+
+
+def controller_update(losses, opts, batch: TensorDict, tau: float, where: str) -> dict[str, float]:
+    """One TD3 iteration of the controller: critic step, actor step (no delay), Polyak τ_l."""
+    ctrl = losses.controller
+    q_loss, meta = ctrl.value_loss(batch)
+    _step(opts["ctrl_critic"], q_loss, ctrl.critic_parameters(), "loss_controller_critic", where)
+    a_loss, _ = ctrl.actor_loss(batch)
+    _step(opts["ctrl_actor"], a_loss, ctrl.actor_parameters(), "loss_controller_actor", where)
+    ctrl.update_targets(tau)
+    names = ("loss_controller_critic", "loss_controller_actor", "shaping_reward", "demo_potential")
+    values = torch.stack([q_loss.detach(), a_loss.detach(), meta["shaping_reward"], meta["demo_potential"]])
+    return {n: check_loss(n, v, where) for n, v in zip(names, values.tolist())}
+
+
+def manager_update(losses, opts, batch: TensorDict, cfg: AntConfig, where: str) -> dict[str, float]:
+    """One TD3 iteration of the manager on an off-policy-corrected batch (the corrected g is used by the critic)."""
+    man = losses.manager
+    kept = torch.ones(())
+    if cfg.off_policy_correction:
+        g, idx = off_policy_subgoal_correction(
+            losses.controller.actor,
+            batch["action"],
+            batch["obs_seq"],
+            batch["action_seq"],
+            batch["length"],
+            batch["next", "observation"],
+            n_samples=cfg.man_candidates,
+            scale=cfg.subgoal_scale,
+        )
+        batch.set("action", g)
+        kept = (idx == 0).float().mean()
+    q_loss, _ = man.value_loss(batch)
+    _step(opts["man_critic"], q_loss, man.critic_parameters(), "loss_manager_critic", where)
+    a_loss, meta = man.actor_loss(batch)
+    _step(opts["man_actor"], a_loss, man.actor_parameters(), "loss_manager_actor", where)
+    man.update_targets(cfg.man_tau)
+    names = ("loss_manager_critic", "loss_manager_actor", "adjacency_hinge", "reachability_hinge")
+    values = torch.stack(
+        [q_loss.detach(), a_loss.detach(), meta["adjacency_hinge"], meta["reachability_hinge"]]
+    ).tolist()
+    out = {n: check_loss(n, v, where) for n, v in zip(names, values)}
+    out["correction_kept_stored"] = float(kept)
+    return out
+
+
+def n_updates(frames_before: int, frames_after: int, start: int, rate: float) -> int:
+    """Updates owed for the frames (frames_before, frames_after] past ``start`` at ``rate`` per frame (exact in
+    frame counts, so a resumed run owes what the uninterrupted one did)."""
+    f0, f1 = max(frames_before - start, 0), max(frames_after - start, 0)
+    return math.floor(f1 * rate + 1e-9) - math.floor(f0 * rate + 1e-9)
+
+
+# ---------------------------------------------------------------------------------------------- the loop
+class AntTrainer:
+    """The training loop as an object whose whole state fits in a checkpoint (the Maze recipe's pattern).
+
+    After every collector batch the loop may checkpoint (every ``checkpoint_every`` frames, on SIGINT/SIGTERM):
+    networks and targets, optimizers, both replay buffers, the adjacency graph, counters, RNG states, the
+    collector's carrier and the Ant envs' MuJoCo state, so a resumed run reproduces the uninterrupted one.
+    """
+
+    def __init__(self, cfg: AntConfig, run_dir: Path, device: torch.device, demo) -> None:
+        self.cfg, self.run_dir, self.device, self.demo = cfg, run_dir, device, demo
+        self.task = cfg.task
+        self.agent = make_agent(cfg, device)
+        self.losses = make_losses(cfg, self.agent, demo, device)
+        self.opts = make_optimizers(cfg, self.losses)
+        self.rbs = make_buffers(cfg, device)
+        self.graph = AdjacencyGraph(cfg.k, capacity=cfg.adj_capacity)
+        if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
+            self.graph.add_trajectory(demo.states[:, :2])
+        self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, evaluate=True)
+        self.means = Means()
+        self.phase = "main"
+        self.frames = 0
+        self.next_eval = cfg.eval_every
+        self.next_checkpoint = cfg.checkpoint_every or math.inf
+        self.last_eval: dict[str, torch.Tensor] | None = None
+        self.wall_before = 0.0
+        self.checkpoint_info = {"checkpoint_mb": float("nan"), "checkpoint_s": float("nan")}
+        self.checkpoint_frames: int | None = None
+        self.stop_signal: str | None = None
+        self.t0 = time.perf_counter()
+        self.logger: RunLogger | None = None
+        self.bar = None
+
+    # ------------------------------------------------------------------ state
+    def buffers(self) -> dict[str, TensorDictReplayBuffer]:
+        return self.rbs
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {
+            "manager_loss": self.losses.manager,
+            "controller_loss": self.losses.controller,
+            "adjacency_network": self.agent.anet,
+            "policy": self.agent.policy,
+        }
+
+    def wall_s(self) -> float:
+        return self.wall_before + time.perf_counter() - self.t0
+
+    def state_dict(self, collector) -> dict:
+        return {
+            "recipe": self.cfg.recipe,
+            "config": dataclasses.asdict(self.cfg),
+            "phase": self.phase,
+            "frames": self.frames,
+            "next_eval": self.next_eval,
+            "next_checkpoint": self.next_checkpoint,
+            "wall_s": self.wall_s(),
+            "modules": {k: m.state_dict() for k, m in self.modules().items()},
+            "optimizers": {k: o.state_dict() for k, o in self.opts.items()},
+            "graph": self.graph.state_dict(),
+            "means": self.means.state_dict(),
+            "last_eval": self.last_eval,
+            "eval_env": env_runtime_state(self.eval_env),
+            "collector": None if collector is None else {**collector_state(collector), "rng": rng_state()},
+            "rng": rng_state(),
+        }
+
+    def load_state_dict(self, state: dict) -> dict | None:
+        """Restore everything but the collector; returns the collector's state for :meth:`_collector`."""
+        for k, m in self.modules().items():
+            m.load_state_dict(state["modules"][k])
+        for k, o in self.opts.items():
+            o.load_state_dict(state["optimizers"][k])
+        self.graph.load_state_dict(state["graph"])
+        self.means.load_state_dict(state["means"])
+        self.phase, self.frames = state["phase"], state["frames"]
+        self.next_eval, self.next_checkpoint = state["next_eval"], state["next_checkpoint"]
+        self.wall_before, self.last_eval = state["wall_s"], state["last_eval"]
+        self.checkpoint_frames = state["frames"]
+        load_env_runtime_state(self.eval_env, state["eval_env"])
+        set_rng_state(state["rng"])
+        self.t0 = time.perf_counter()
+        return state["collector"]
+
+    def checkpoint(self, collector) -> None:
+        check_params(self.modules(), f"frame {self.frames} (checkpoint)")
+        size, secs = save_checkpoint(self.run_dir, self.state_dict(collector), self.buffers())
+        self.checkpoint_info = {"checkpoint_mb": size / 2**20, "checkpoint_s": secs}
+        self.checkpoint_frames = self.frames
+
+    # ------------------------------------------------------------------ pieces
+    def _collector(self, saved: dict | None):
+        cfg = self.cfg
+        env = make_env(cfg, cfg.num_envs, cfg.seed)
+        collector = make_collector(cfg, env, self.agent.policy, cfg.frames, self.device)
+        if saved is not None:
+            load_collector_state(collector, saved)
+            set_rng_state(saved["rng"])  # building a collector runs the policy once (draws from the RNG)
+        return collector
+
+    def run_eval(self) -> None:
+        cfg = self.cfg
+        check_params(self.modules(), f"frame {self.frames} (evaluation)")
+        res = evaluate(self.eval_env, self.agent.eval_policy, cfg.max_steps)
+        wall = self.wall_s()
+        success = res.success if self.task.has_goal else float("nan")  # Gather: the metric is the return
+        row = {
+            "frames": self.frames,
+            "wall_s": wall,
+            "eval_reward": res.reward,
+            "eval_success": success,
+            "eval_steps": res.steps,
+            "adjacency_cells": len(self.graph),
+            "ll_buffer": len(self.rbs["ll_buffer"]),
+            "hl_buffer": len(self.rbs["hl_buffer"]),
+            **self.means.pop(),
+        }
+        self.logger.log(row)
+        self.logger.log_system(
+            {
+                "frames": self.frames,
+                "wall_s": wall,
+                "fps": self.frames / max(wall, 1e-9),
+                "rss_mb": rss_mb(),
+                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                **self.checkpoint_info,
+            }
+        )
+        self.last_eval = {"paths": res.paths, "mask": res.mask}
+        if self.bar is not None:
+            self.bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{self.frames / wall:.0f}")
+
+    def _boundary(self, collector) -> None:
+        """After a batch: the periodic checkpoint, and the stop a signal asked for."""
+        if self.frames >= self.next_checkpoint:
+            self.checkpoint(collector)
+            while self.next_checkpoint <= self.frames:
+                self.next_checkpoint += self.cfg.checkpoint_every
+        if self.stop_signal is not None:
+            if self.checkpoint_frames != self.frames:
+                self.checkpoint(collector)
+            collector.shutdown()
+            raise RunInterrupted(
+                f"{self.stop_signal} at frame {self.frames}: checkpoint saved; "
+                f"continue with: hrlfd train --resume {self.run_dir}"
+            )
+
+    def _batch(self, batch: TensorDict) -> None:
+        cfg, losses, opts = self.cfg, self.losses, self.opts
+        batch = batch.to(self.device)
+        before = self.frames
+        self.frames += batch.numel()
+        if self.bar is not None:
+            self.bar.update(batch.numel())
+        self.graph.add_batch(batch["next", "observation"][..., :2], batch["collector", "traj_ids"])
+        self.rbs["ll_buffer"].extend(low_level_transitions(batch))
+        hl = high_level_transitions(batch, self.task, cfg.man_rew_scale)
+        if hl.numel():
+            self.rbs["hl_buffer"].extend(hl)
+        done = batch["next", "done"].squeeze(-1)
+        if done.any():
+            self.means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
+        where = f"frame {self.frames}"
+        start = cfg.learning_starts
+        for _ in range(n_updates(before, self.frames, start, cfg.ctrl_updates_per_frame)):
+            sample = self.rbs["ll_buffer"].sample()
+            self.means.add(
+                controller_update(losses, opts, sample, cfg.ctrl_tau, f"{where} (controller update)")
+            )
+        if len(self.rbs["hl_buffer"]):
+            for _ in range(n_updates(before, self.frames, start, cfg.man_updates_per_frame)):
+                sample = self.rbs["hl_buffer"].sample()
+                self.means.add(manager_update(losses, opts, sample, cfg, f"{where} (manager update)"))
+        if cfg.adj_retrain_frames > 0 and self.graph.states_since_training >= cfg.adj_retrain_frames:
+            self._train_adjacency(where)
+        if self.frames >= self.next_eval:
+            self.run_eval()
+            while self.next_eval <= self.frames:
+                self.next_eval += cfg.eval_every
+
+    def _train_adjacency(self, where: str) -> None:
+        """A ψ round on all labelled cell pairs (HRAC: when the trajectory buffer is full); none while fewer than
+        two cells were visited (no pair to learn from)."""
+        cfg = self.cfg
+        if len(self.graph) < 2:
+            self.graph.states_since_training = 0
+            return
+        loss = train_adjacency(
+            self.losses, self.opts["adjacency"], self.graph, cfg.adj_epochs, cfg.adj_batch, self.device
+        )
+        self.means.add({"loss_adjacency": check_loss("loss_adjacency", loss, f"{where} (ψ training)")})
+
+    def run(self, logger: RunLogger, state: dict | None = None) -> None:
+        self.logger = logger
+        saved = self.load_state_dict(state) if state is not None else None
+        self.bar = _progress(self.cfg, self.frames)
+        try:
+            self._run(saved)
+        except NonFiniteError as e:
+            where = (
+                f"the last good checkpoint is at frame {self.checkpoint_frames}: "
+                f"hrlfd train --resume {self.run_dir}"
+                if self.checkpoint_frames is not None
+                else "no checkpoint was written"
+            )
+            raise NonFiniteError(f"{e}; run stopped, {where}") from None
+        finally:
+            if self.bar is not None:
+                self.bar.close()
+
+    def _run(self, saved: dict | None) -> None:
+        from hrlfd.plots import plot_single_curve
+
+        cfg = self.cfg
+        if self.checkpoint_frames is None:
+            self.checkpoint(None)  # frame 0: a resume target from the start
+        if self.phase == "main":
+            if self.frames < cfg.frames:
+                collector = self._collector(saved)
+                for batch in collector:
+                    self._batch(batch)
+                    self._boundary(collector)
+                    collector.update_policy_weights_()
+                collector.shutdown()
+            if self.last_eval is None or self.frames > self.next_eval - cfg.eval_every:
+                self.run_eval()
+            self.phase = "done"
+            self.checkpoint(None)
+            info = self.checkpoint_info
+            print(
+                f"checkpoint: {info['checkpoint_mb']:.2f} MB written in {info['checkpoint_s'] * 1000:.0f} ms",
+                file=sys.stderr,
+            )
+        torch.save(self.last_eval, self.run_dir / "eval_paths.pt")
+        plot_single_curve(self.run_dir)
+
+
+def _progress(cfg: AntConfig, initial: int = 0):
+    if not cfg.progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=cfg.frames,
+        initial=initial,
+        unit="frame",
+        unit_scale=True,
+        dynamic_ncols=True,
+        desc=f"{cfg.recipe}/{cfg.algo}",
+    )
+
+
+# ---------------------------------------------------------------------------------------------- entry points
+def _load_demo(cfg: AntConfig, path):
+    from hrlfd.data.ant_demos import register_ant_validators
+    from hrlfd.data.demo import load_demo
+
+    register_ant_validators()
+    return load_demo(path, env_id=cfg.task.env_id)
+
+
+def train(cfg: AntConfig, resume: bool = False) -> Path:
+    """Train one agent; returns the run directory (config, metrics.csv, system.csv, checkpoint, curve.png).
+
+    ``resume=True`` continues the run in ``cfg.run_dir`` from its latest checkpoint; a finished run is left as is.
+    """
+    from hrlfd.data.demo import save_demo
+
+    torch.set_num_threads(cfg.threads)
+    device = resolve_device(cfg.device)
+    if resume:
+        run_dir = Path(cfg.run_dir)
+        demo = _load_demo(cfg, run_dir / "demo.pt") if (run_dir / "demo.pt").is_file() else None
+    else:
+        demo = _load_demo(cfg, cfg.demo) if cfg.demo is not None and cfg.uses_demo else None
+        run_dir = create_run_dir(cfg.run_dir, cfg.recipe, cfg.algo, cfg.seed)
+        cfg.run_dir = str(run_dir)
+    with RunLock(run_dir):
+        info = run_info(run_dir)
+        if not resume:
+            save_config(run_dir, cfg)
+            if demo is not None:
+                save_demo(demo, run_dir / "demo.pt")
+        seed_everything(cfg.seed)
+        trainer = AntTrainer(cfg, run_dir, device, demo)
+        state = load_checkpoint(run_dir, trainer.buffers()) if resume else None
+        if state is not None and state["phase"] == "done" and (run_dir / "curve.png").is_file():
+            print(f"run already finished at frame {state['frames']}", file=sys.stderr)
+            return run_dir
+        logger = RunLogger(
+            run_dir,
+            cfg.logger,
+            project=cfg.project,
+            exp_name=run_dir.name,
+            config=dataclasses.asdict(cfg),
+            wandb_mode=cfg.wandb_mode,
+            wandb_id=info["wandb_id"],
+            resume_frames=None if state is None else state["frames"],
+        )
+        try:
+            with stop_on_signals(trainer):
+                trainer.run(logger, state)
+        finally:
+            logger.close()
+    return run_dir
+
+
+def load_agent(config_cls: type[AntConfig], run_dir: Path, device="cpu") -> tuple[AntConfig, SimpleNamespace]:
+    """Rebuild the agent of a run from its latest checkpoint (used by ``hrlfd eval``)."""
+    path = checkpoint_path(Path(run_dir))
+    if path is None:
+        raise HrlfdError(f"'{run_dir}' has no checkpoint")
+    state = torch.load(path / "state.pt", map_location=device, weights_only=False)
+    fields = {f.name for f in dataclasses.fields(config_cls)}
+    cfg = config_cls(**{k: v for k, v in state["config"].items() if k in fields})
+    agent = make_agent(cfg, torch.device(device))
+    agent.policy.load_state_dict(state["modules"]["policy"])
+    agent.anet.load_state_dict(state["modules"]["adjacency_network"])
+    return cfg, agent
+
+
+def evaluate_run(
+    config_cls: type[AntConfig], run_dir: Path, episodes: int = 50, seed: int | None = None
+) -> dict[str, float]:
+    """HRAC's evaluation of a run's checkpoint: Ant Maze success rate at (0, 16) and return; Gather return."""
+    cfg, agent = load_agent(config_cls, run_dir)
+    env = make_env(cfg, episodes, (cfg.seed + 100) if seed is None else seed, evaluate=True)
+    res = evaluate(env, agent.eval_policy, cfg.max_steps)
+    out = {"eval_reward": res.reward, "eval_steps": res.steps}
+    if cfg.task.has_goal:
+        out.update(eval_success=res.success, eval_success_steps=res.success_steps)
+    return out

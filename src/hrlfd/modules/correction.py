@@ -1,0 +1,103 @@
+r"""HIRO's off-policy subgoal correction (Nachum et al. 2018), as HRAC applies it (algorithm.md §1.7).
+
+A high-level transition stores the subgoal g that the manager proposed when the controller was older. Before the
+manager's critic learns from it, g is replaced by the candidate :math:`\tilde g` that best explains the actions the
+controller actually took under the *current* controller :math:`\pi_l`:
+
+.. math::
+    \tilde g = \arg\max_{c \in C} \; -\tfrac12 \sum_{i=0}^{k-1}
+        \big\lVert a_{kt+i} - \pi_l(s_{kt+i}, \tilde g_i(c)) \big\rVert_2^2,
+    \qquad \tilde g_i(c) = c + \phi(s_{kt}) - \phi(s_{kt+i}),
+
+(the Gaussian log-likelihood of the stored noisy actions, up to a constant; :math:`\tilde g_i` follows the goal
+transition h inside the segment). The candidates C are the stored g, :math:`\Delta = \phi(s_{k(t+1)}) - \phi(s_{kt})`
+and ``n_samples`` draws from :math:`\mathcal N(\Delta, (\tfrac12\,\mathrm{scale})^2)` clipped to ±scale. Only the
+first ``length`` steps of a segment count (a segment cut by the episode's end is shorter than k).
+
+Everything is batched: one controller call on a ``(B, C, k)`` batch, no loop over rows or candidates. TorchRL has no
+relabelling of this kind; it plays the role SB3's HER plays, applied to sampled high-level batches.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+
+def subgoal_candidates(
+    subgoal: torch.Tensor,
+    displacement: torch.Tensor,
+    *,
+    n_samples: int = 10,
+    scale: torch.Tensor | float = 10.0,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
+    r"""(B, 2 + n_samples, d): [g, Δ, clip(Δ + ½·scale·ε_j, ±scale)], ε_j ~ N(0, I)."""
+    scale_t = torch.as_tensor(scale, dtype=subgoal.dtype, device=subgoal.device).expand(subgoal.shape[-1])
+    eps = torch.randn(
+        (*subgoal.shape[:-1], n_samples, subgoal.shape[-1]),
+        generator=generator,
+        device=subgoal.device,
+        dtype=subgoal.dtype,
+    )
+    samples = displacement.unsqueeze(-2) + 0.5 * scale_t * eps
+    samples = torch.maximum(torch.minimum(samples, scale_t), -scale_t)
+    return torch.cat([subgoal.unsqueeze(-2), displacement.unsqueeze(-2), samples], dim=-2)
+
+
+@torch.no_grad()
+def action_log_likelihood(
+    controller: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    candidates: torch.Tensor,
+    obs_seq: torch.Tensor,
+    action_seq: torch.Tensor,
+    length: torch.Tensor,
+    goal_dim: int = 2,
+) -> torch.Tensor:
+    r"""(B, C) scores :math:`-\tfrac12\sum_{i<\mathrm{length}} \lVert a_i - \pi_l(s_i, \tilde g_i(c))\rVert^2`.
+
+    Args:
+        controller: π_l(s, g) on tensors of any leading shape (it does its own x,y masking).
+        candidates: (B, C, d); obs_seq: (B, k+1, S) (s_{kt} … s_{k(t+1)}); action_seq: (B, k, A);
+        length: (B,) or (B, 1) number of valid steps.
+    """
+    b, c, _ = candidates.shape
+    k = action_seq.shape[-2]
+    states = obs_seq[:, :k]  # (B, k, S)
+    phi = states[..., :goal_dim]
+    offset = phi[:, :1] - phi  # φ(s_kt) − φ(s_kt+i), (B, k, d)
+    goals = candidates.unsqueeze(-2) + offset.unsqueeze(1)  # (B, C, k, d)
+    s = states.unsqueeze(1).expand(b, c, k, states.shape[-1])
+    pred = controller(s, goals)  # (B, C, k, A)
+    sq = (action_seq.unsqueeze(1) - pred).square().sum(-1)  # (B, C, k)
+    valid = torch.arange(k, device=sq.device) < length.reshape(b, 1, 1)
+    return -0.5 * (sq * valid).sum(-1)
+
+
+@torch.no_grad()
+def off_policy_subgoal_correction(
+    controller: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    subgoal: torch.Tensor,
+    obs_seq: torch.Tensor,
+    action_seq: torch.Tensor,
+    length: torch.Tensor,
+    next_observation: torch.Tensor,
+    *,
+    n_samples: int = 10,
+    scale: torch.Tensor | float = 10.0,
+    goal_dim: int = 2,
+    generator: torch.Generator | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    r"""The relabelled subgoals :math:`\tilde g` (B, d) and the index of the chosen candidate (B,).
+
+    Δ is :math:`\phi(s') - \phi(s_{kt})` with s' = ``next_observation`` (the segment's last state, also for a
+    segment shorter than k). Ties go to the lowest index, i.e. to the stored subgoal.
+    """
+    start = obs_seq[:, 0, :goal_dim]
+    displacement = next_observation[..., :goal_dim] - start
+    cand = subgoal_candidates(subgoal, displacement, n_samples=n_samples, scale=scale, generator=generator)
+    score = action_log_likelihood(controller, cand, obs_seq, action_seq, length, goal_dim)
+    best = score.argmax(-1)
+    chosen = cand.gather(-2, best.reshape(-1, 1, 1).expand(-1, 1, cand.shape[-1])).squeeze(-2)
+    return chosen, best

@@ -1,0 +1,418 @@
+"""The continuous two-level agent: off-policy correction, controller shaping, x,y masking, Ant env checkpoints,
+and tiny runs of the ``ant_maze`` / ``ant_gather`` recipes (every algo variant, resume = uninterrupted)."""
+
+import csv
+import math
+from pathlib import Path
+
+import hrlfd.recipes.ant_gather as ant_gather
+import hrlfd.recipes.ant_maze as ant_maze
+import pytest
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from hrlfd.config import parse_config
+from hrlfd.data.ant_demos import demo_from_trajectory, hindsight_subgoals, register_ant_validators
+from hrlfd.data.demo import ENV_VALIDATORS, load_demo, save_demo
+from hrlfd.envs.ant_batch import AntGatherBatchEnv, AntMazeBatchEnv
+from hrlfd.envs.ant_maze import ANT_MAZE_ENV_ID
+from hrlfd.losses.controller_td3 import ControllerTD3Loss
+from hrlfd.losses.td3 import GoalTD3Loss
+from hrlfd.modules.correction import action_log_likelihood, off_policy_subgoal_correction, subgoal_candidates
+from hrlfd.modules.masking import MaskedObservation
+from hrlfd.modules.networks import ScaledSquash, mlp
+from hrlfd.modules.similarity import SimilarityPotential
+from hrlfd.runs import load_config
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _demo_registry_left_as_found():
+    """The Ant validators this module registers must not leak into other test modules' registry checks."""
+    saved = dict(ENV_VALIDATORS)
+    yield
+    ENV_VALIDATORS.clear()
+    ENV_VALIDATORS.update(saved)
+
+
+# ---------------------------------------------------------------------------------------------- correction
+class LinearController(nn.Module):
+    """π(s, g) = W g + 0·s: its actions identify the subgoal it was given."""
+
+    def __init__(self, w: torch.Tensor) -> None:
+        super().__init__()
+        self.w = w
+
+    def forward(self, s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        return g @ self.w.T + 0 * s[..., :1]
+
+
+def _segments(true_g: torch.Tensor, ctrl: LinearController, k: int = 10, obs_dim: int = 30, seed: int = 0):
+    """Segments whose actions were produced by ``ctrl`` pursuing ``true_g`` along a random x,y path."""
+    gen = torch.Generator().manual_seed(seed)
+    b = true_g.shape[0]
+    xy = torch.cumsum(torch.randn(b, k + 1, 2, generator=gen), dim=1)
+    obs = torch.randn(b, k + 1, obs_dim, generator=gen)
+    obs[..., :2] = xy
+    goals = true_g[:, None] + xy[:, :1] - xy[:, :k]  # g_i = g* + φ(s_0) − φ(s_i)
+    actions = ctrl(obs[:, :k], goals) + 0.01 * torch.randn(b, k, 8, generator=gen)
+    return obs, actions
+
+
+def test_correction_picks_the_candidate_that_explains_the_actions():
+    torch.manual_seed(0)
+    w = torch.randn(8, 2)
+    ctrl = LinearController(w)
+    true_g = torch.tensor([[3.0, -2.0], [-4.0, 5.0], [1.0, 1.0], [6.0, 0.5]])
+    obs, actions = _segments(true_g, ctrl)
+    length = torch.full((4, 1), 10)
+    wrong = true_g + torch.tensor([5.0, -5.0])
+    # rows 0, 1: the stored subgoal is stale, the segment ended where the controller was sent (Δ = g*);
+    # rows 2, 3: the stored subgoal is the true one, the ant ended elsewhere (Δ ≠ g*)
+    stored = torch.cat([wrong[:2], true_g[2:]])
+    nxt = obs[:, -1].clone()
+    nxt[:2, :2] = obs[:2, 0, :2] + true_g[:2]
+    nxt[2:, :2] = obs[2:, 0, :2] + wrong[2:]
+    chosen, idx = off_policy_subgoal_correction(ctrl, stored, obs, actions, length, nxt, n_samples=10)
+    assert idx.tolist() == [1, 1, 0, 0]
+    torch.testing.assert_close(chosen, true_g)
+
+
+def test_correction_scores_match_a_per_row_loop_and_respect_length():
+    torch.manual_seed(1)
+    ctrl = LinearController(torch.randn(8, 2))
+    true_g = torch.randn(5, 2) * 3
+    obs, actions = _segments(true_g, ctrl, seed=1)
+    length = torch.tensor([[10], [7], [3], [10], [1]])
+    actions[1, 7:] = 99.0  # beyond the segment's end: must not count
+    cand = subgoal_candidates(true_g, true_g + 1.0, n_samples=10, scale=10.0)
+    assert cand.shape == (5, 12, 2)
+    assert cand[:, 2:].abs().max() <= 10.0
+    torch.testing.assert_close(cand[:, 0], true_g)
+    scores = action_log_likelihood(ctrl, cand, obs, actions, length)
+    for b in range(5):  # the reference: one row, one candidate, one step at a time
+        for c in range(12):
+            ref = 0.0
+            for i in range(int(length[b])):
+                g_i = cand[b, c] + obs[b, 0, :2] - obs[b, i, :2]
+                ref -= 0.5 * (actions[b, i] - ctrl(obs[b, i], g_i)).square().sum()
+            torch.testing.assert_close(scores[b, c], torch.as_tensor(ref), rtol=1e-5, atol=1e-4)
+    assert scores[:, 0].argmax() is not None and (scores.argmax(-1) == 0).all()  # the true g was stored
+
+
+# ---------------------------------------------------------------------------------------------- controller loss
+OBS, ACT = 30, 8
+
+
+def _controller(shaping: float, potential, **kw) -> ControllerTD3Loss:
+    torch.manual_seed(3)
+    a_max = torch.full((ACT,), 30.0)
+    actor = MaskedObservation(ScaledSquash(mlp(OBS + 2, ACT, 16), -a_max, a_max, "tanh"))
+    critics = [MaskedObservation(mlp(OBS + 2 + ACT, 1, 16)) for _ in range(2)]
+    return ControllerTD3Loss(
+        actor,
+        critics,
+        potential=potential,
+        shaping_coef=shaping,
+        action_low=-a_max,
+        action_high=a_max,
+        gamma=0.95,
+        policy_noise=0.0,
+        **kw,
+    )
+
+
+def _transitions(n: int = 64, seed: int = 4) -> TensorDict:
+    gen = torch.Generator().manual_seed(seed)
+    s = torch.randn(n, OBS, generator=gen)
+    s2 = s + 0.3 * torch.randn(n, OBS, generator=gen)
+    g = 2 * torch.randn(n, 2, generator=gen)
+    g2 = s[:, :2] + g - s2[:, :2]
+    term = torch.rand(n, 1, generator=gen) < 0.2
+    return TensorDict(
+        {
+            "observation": s,
+            "subgoal": g,
+            "action": 30 * torch.rand(n, ACT, generator=gen) * 2 - 30,
+            ("next", "observation"): s2,
+            ("next", "subgoal"): g2,
+            ("next", "intrinsic_reward"): -g2.norm(dim=-1, keepdim=True),
+            ("next", "terminated"): term,
+            ("next", "done"): term,
+            ("next", "replan"): torch.rand(n, 1, generator=gen) < 0.3,
+        },
+        batch_size=[n],
+    )
+
+
+def _potential(with_actions: bool = True) -> SimilarityPotential:
+    gen = torch.Generator().manual_seed(5)
+    states = torch.randn(40, OBS, generator=gen)
+    return SimilarityPotential(
+        states,
+        2 * torch.randn(40, 2, generator=gen),
+        (60 * torch.rand(40, ACT, generator=gen) - 30) if with_actions else None,
+        sigma_s=1.0,
+        sigma_g=2.0,
+        sigma_a=15.0,
+    )
+
+
+@pytest.mark.parametrize("with_actions", [True, False], ids=["kernel-on-actions", "demo-without-actions"])
+def test_controller_shaping_is_lambda_times_gamma_phi_next_minus_phi(with_actions):
+    td, lam, pot = _transitions(), 0.7, _potential(with_actions)
+    loss = _controller(lam, pot)
+    shaped, phi = loss.shaping_reward(td)
+    s, g, a = td["observation"], td["subgoal"], td["action"]
+    s2, g2 = td["next", "observation"], td["next", "subgoal"]
+    a2 = loss.actor_target(s2, g2)
+    phi_ref = pot(s, g, a if with_actions else None).unsqueeze(-1)
+    phi2_ref = pot(s2, g2, a2 if with_actions else None).unsqueeze(-1)
+    d = td["next", "terminated"].float()
+    expected = lam * (0.95 * (1 - d) * phi2_ref - phi_ref)
+    torch.testing.assert_close(shaped, expected)
+    torch.testing.assert_close(phi, phi_ref)
+    assert shaped.abs().max() > 1e-3  # the term is really there
+    # ... and it is inside the TD target: y(λ) − y(0) = λF (no target noise)
+    r = td["next", "intrinsic_reward"]
+    plain = _controller(0.0, None)
+    torch.testing.assert_close(loss.target_value(td, r + shaped) - plain.target_value(td, r), shaped)
+
+
+def test_controller_without_shaping_is_plain_td3():
+    td = _transitions()
+    off = _controller(0.0, _potential())  # λ = 0 with a demo: no shaping at all
+    shaped, _ = off.shaping_reward(td)
+    assert torch.count_nonzero(shaped) == 0
+    torch.manual_seed(3)
+    a_max = torch.full((ACT,), 30.0)
+    actor = MaskedObservation(ScaledSquash(mlp(OBS + 2, ACT, 16), -a_max, a_max, "tanh"))
+    critics = [MaskedObservation(mlp(OBS + 2 + ACT, 1, 16)) for _ in range(2)]
+    base = GoalTD3Loss(
+        actor,
+        critics,
+        input_keys=["observation", "subgoal"],
+        action_low=-a_max,
+        action_high=a_max,
+        gamma=0.95,
+        policy_noise=0.0,
+    )
+    base.set_keys(reward="intrinsic_reward")
+    torch.testing.assert_close(off.value_loss(td)[0], base.value_loss(td)[0])
+    torch.testing.assert_close(off.actor_loss(td)[0], base.actor_loss(td)[0])
+
+
+def test_inner_dones_stop_bootstrapping_at_segment_ends():
+    td = _transitions()
+    inner = _controller(0.0, None, inner_dones=True)
+    plain = _controller(0.0, None)
+    r = td["next", "intrinsic_reward"]
+    stop = (td["next", "terminated"] | td["next", "replan"]).squeeze(-1)
+    y_in, y = inner.target_value(td, r), plain.target_value(td, r)
+    torch.testing.assert_close(y_in[stop], r[stop])
+    torch.testing.assert_close(y_in[~stop], y[~stop])
+    assert not torch.allclose(y[stop], r[stop])
+
+
+def test_controller_is_blind_to_x_y():
+    cfg = parse_config(ant_maze.Config, ["hidden=16", "device=cpu", "algo=hrac"])
+    agent = ant_maze.make_agent(cfg, torch.device("cpu"))
+    s, g = torch.randn(6, 30), torch.randn(6, 2)
+    moved = s.clone()
+    moved[:, :2] += 100.0
+    a = agent.ctrl_actor(s, g)
+    torch.testing.assert_close(agent.ctrl_actor(moved, g), a)
+    torch.testing.assert_close(agent.ctrl_critics[0](moved, g, a), agent.ctrl_critics[0](s, g, a))
+    other = s.clone()
+    other[:, 2] += 1.0  # z is seen
+    assert not torch.allclose(agent.ctrl_actor(other, g), a)
+    assert a.abs().max() <= 30.0
+    # the manager does see x, y
+    td = TensorDict({"observation": s, "desired_goal": torch.zeros(6, 2)}, [6])
+    td2 = TensorDict({"observation": moved, "desired_goal": torch.zeros(6, 2)}, [6])
+    assert not torch.allclose(agent.manager(td)["action"], agent.manager(td2)["action"])
+
+
+# ---------------------------------------------------------------------------------------------- env checkpoint
+@pytest.mark.parametrize("cls", [AntMazeBatchEnv, AntGatherBatchEnv], ids=["maze", "gather"])
+def test_ant_runtime_state_continues_exactly_through_resets(cls):
+    gen = torch.Generator().manual_seed(0)
+    actions = [60 * torch.rand(2, 8, generator=gen) - 30 for _ in range(24)]
+
+    def roll(env, td, acts):
+        out = []
+        for a in acts:
+            nxt, td = env.step_and_maybe_reset(td.set("action", a))
+            out.append(nxt["next", "observation"])
+        return torch.stack(out), td
+
+    env = cls(2, seed=0, nthread=1, max_episode_steps=7)  # resets inside the continued part
+    _, td = roll(env, env.reset(), actions[:10])
+    state, carried = env.runtime_state(), td.clone()
+    ref, _ = roll(env, td, actions[10:])
+    other = cls(2, seed=9, nthread=1, max_episode_steps=7)
+    other.reset()
+    other.load_runtime_state(state)
+    torch.testing.assert_close(roll(other, carried.clone(), actions[10:])[0], ref, rtol=0, atol=0)
+    fresh = cls(2, seed=9, nthread=1, max_episode_steps=7)
+    fresh.reset()
+    assert not torch.equal(roll(fresh, carried.clone(), actions[10:])[0], ref)  # the check can fail
+
+
+# ---------------------------------------------------------------------------------------------- demos
+def test_hindsight_subgoals_follow_the_goal_transition():
+    states = torch.randn(24, 30)
+    g = hindsight_subgoals(states, k=10)
+    assert g.shape == (23, 2)
+    torch.testing.assert_close(g[0], states[10, :2] - states[0, :2])
+    torch.testing.assert_close(g[3], states[10, :2] - states[3, :2])  # h carries it through the segment
+    torch.testing.assert_close(g[21], states[23, :2] - states[21, :2])  # the short last segment
+    for t in range(9):  # h(s, g, s') = φ(s) + g − φ(s') inside a segment
+        torch.testing.assert_close(g[t + 1], states[t, :2] + g[t] - states[t + 1, :2])
+
+
+def test_authors_ant_import_realigns_post_transition_subgoals(tmp_path):
+    import numpy as np
+
+    from hrlfd.data.ant_demos import import_authors_ant
+
+    rng = np.random.default_rng(0)
+    states = rng.normal(size=(25, 30))
+    used = rng.normal(size=(25, 2))  # g_t, the subgoal the controller acted on
+    post = (
+        states[:, :2] + used - np.roll(states[:, :2], -1, axis=0)
+    )  # what the authors saved: h(s_t, g_t, s_t+1)
+    actions = rng.uniform(-30, 30, size=(25, 8)).astype(np.float32)
+    for name, arr in (("s", states), ("g", post), ("a", actions)):
+        np.save(tmp_path / f"{name}.npy", arr)
+    demo = import_authors_ant(tmp_path / "s.npy", tmp_path / "g.npy", tmp_path / "a.npy", ANT_MAZE_ENV_ID)
+    assert len(demo) == 24 and demo.subgoal_kind == "relative"
+    torch.testing.assert_close(demo.subgoals, torch.tensor(used[:-1], dtype=torch.float32))
+    torch.testing.assert_close(demo.actions, torch.tensor(actions[:-1]))
+    np.save(tmp_path / "bad.npy", actions * 2)  # outside ±30
+    with pytest.raises(ValueError, match="outside"):
+        import_authors_ant(tmp_path / "s.npy", tmp_path / "g.npy", tmp_path / "bad.npy", ANT_MAZE_ENV_ID)
+
+
+@pytest.fixture(scope="module")
+def maze_demo(tmp_path_factory) -> Path:
+    """A short (suboptimal) demo of the Ant Maze: a recorded trajectory with hindsight subgoals."""
+    from torchrl.envs.utils import step_mdp
+
+    env = AntMazeBatchEnv(1, seed=123, nthread=1)
+    td = env.reset()
+    gen = torch.Generator().manual_seed(123)
+    states, actions = [td["observation"][0]], []
+    for _ in range(40):
+        a = 60 * torch.rand(1, 8, generator=gen) - 30
+        td = step_mdp(env.step(td.set("action", a)))
+        states.append(td["observation"][0])
+        actions.append(a[0])
+    demo = demo_from_trajectory(torch.stack(states), torch.stack(actions), ANT_MAZE_ENV_ID, k=10)
+    path = tmp_path_factory.mktemp("demo") / "ant_maze_demo.pt"
+    save_demo(demo, path)
+    register_ant_validators()
+    assert len(load_demo(path, env_id=ANT_MAZE_ENV_ID)) == 40
+    return path
+
+
+# ---------------------------------------------------------------------------------------------- recipes
+TINY = [
+    "frames=400",
+    "num_envs=2",
+    "rollout_len=50",
+    "max_steps=60",
+    "hidden=32",
+    "eval_every=200",
+    "eval_episodes=2",
+    "learning_starts=100",
+    "ctrl_batch=16",
+    "man_batch=16",
+    "ctrl_buffer=1000",
+    "man_buffer=100",
+    "adj_retrain_frames=200",
+    "adj_epochs=1",
+    "checkpoint_every=200",
+    "logger=none",
+    "progress=false",
+    "device=cpu",
+]
+LOSSES = ("loss_controller_critic", "loss_controller_actor", "loss_manager_critic", "loss_manager_actor")
+
+
+def rows(run_dir: Path, drop=("wall_s",)) -> list[dict[str, str]]:
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
+
+
+def _cfg(module, run_dir: Path, *extra: str):
+    return parse_config(module.Config, [*TINY, f"run_dir={run_dir}", *extra])
+
+
+@pytest.mark.parametrize("algo", ["hrl0", "hrac", "hrl_rs", "rbrs"])
+def test_ant_maze_smoke_every_variant(tmp_path, maze_demo, algo):
+    demo = [f"demo={maze_demo}"] if algo in ("hrl_rs", "rbrs") else []
+    run_dir = ant_maze.train(_cfg(ant_maze, tmp_path / "run", f"algo={algo}", *demo))
+    got = rows(run_dir)
+    assert [int(r["frames"]) for r in got] == [200, 400]
+    for r in got:
+        for name in (*LOSSES, "eval_reward"):
+            assert math.isfinite(float(r[name])), (name, r[name])
+        assert float(r["eval_success"]) in (0.0, 0.5, 1.0)
+        assert int(r["hl_buffer"]) > 0 and int(r["ll_buffer"]) > 0
+    potential = [float(r["demo_potential"]) for r in got]
+    if algo in ("hrl_rs", "rbrs"):
+        assert min(potential) > 0 and (run_dir / "demo.pt").is_file()
+    else:
+        assert potential == [0.0, 0.0] and not (run_dir / "demo.pt").exists()
+    assert (run_dir / "system.csv").is_file() and (run_dir / "curve.png").is_file()
+    res = ant_maze.evaluate_run(run_dir, episodes=2)
+    assert set(res) >= {"eval_reward", "eval_success"} and math.isfinite(res["eval_reward"])
+
+
+def test_ant_gather_smoke_through_the_cli(tmp_path, capsys, monkeypatch):
+    from hrlfd import cli
+
+    for name in ("ant_maze", "ant_gather"):  # what the lead's RECIPES entry adds
+        monkeypatch.setitem(cli.RECIPES, name, f"hrlfd.recipes.{name}")
+    run_dir = tmp_path / "run"
+    assert cli.main(["train", "ant_gather", *TINY, f"run_dir={run_dir}", "algo=hrac"]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1] == f"run_dir: {run_dir}"
+    got = rows(run_dir)
+    assert [int(r["frames"]) for r in got] == [200, 400]
+    assert all(math.isfinite(float(r[n])) for r in got for n in LOSSES)
+    assert all(math.isnan(float(r["eval_success"] or "nan")) for r in got)  # Gather's metric is the return
+    cfg, agent = ant_gather.load_agent(run_dir)
+    assert cfg.inner_dones and cfg.man_rew_scale == 1.0 and agent.manager.in_keys == ["observation"]
+    assert cli.main(["eval", str(run_dir), "--episodes", "2"]) == 0
+    assert "eval_reward:" in capsys.readouterr().out
+
+
+def test_ant_maze_resume_equals_uninterrupted(tmp_path, monkeypatch, maze_demo):
+    """Stopped at frame 300 (batches of 2 × 25 frames): mid-episode, mid-segment, between two evaluations."""
+    extra = ["algo=rbrs", f"demo={maze_demo}", "rollout_len=25"]
+    reference = ant_maze.train(_cfg(ant_maze, tmp_path / "ref", *extra))
+    run_dir = tmp_path / "run"
+    original = ant_maze.AntTrainer._boundary
+
+    def stop_at_300(self, collector):
+        if self.frames == 300 and self.stop_signal is None:
+            self.stop_signal = "SIGTERM"  # what the real handler sets
+        return original(self, collector)
+
+    with monkeypatch.context() as m:
+        m.setattr(ant_maze.AntTrainer, "_boundary", stop_at_300)
+        with pytest.raises(KeyboardInterrupt, match="at frame 300"):
+            ant_maze.train(_cfg(ant_maze, run_dir, *extra))
+    assert [int(r["frames"]) for r in rows(run_dir)] == [200]
+    saved = load_config(run_dir)  # as ``hrlfd train --resume`` does
+    saved["run_dir"] = str(run_dir)
+    assert ant_maze.train(parse_config(ant_maze.Config, saved), resume=True) == run_dir
+    assert rows(run_dir) == rows(reference)  # no duplicate, no missing row, same losses
+    other = ant_maze.train(_cfg(ant_maze, tmp_path / "other", *extra, "seed=1"))
+    assert rows(other) != rows(reference)  # the comparison can fail
