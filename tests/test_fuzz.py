@@ -31,7 +31,10 @@ T = len(GOOD)
 def _run(argv: list[str]) -> tuple[int, str]:
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = main(argv)
+        try:
+            code = main(argv)
+        except SystemExit as e:  # argparse's usage errors exit from inside main, as in a shell
+            code = e.code
     return code, err.getvalue()
 
 
@@ -256,7 +259,7 @@ def bad_overrides(draw) -> list[str]:
         )
         bad = f"{key}={draw(st.integers())}"
     elif kind == "not_kv":
-        bad = draw(st.from_regex(r"\A[a-z0-9_.\-]{1,12}\Z"))
+        bad = draw(st.from_regex(r"\A[a-z0-9_.\-]{1,12}\Z").filter(lambda t: t != "--"))  # "--" ends options
     elif kind == "int_word":
         bad = f"{draw(st.sampled_from(INT_FIELDS))}={draw(word)}"
     elif kind == "frames":

@@ -150,8 +150,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors on one line (``hrlfd: error: …``, exit code 2) like every other bad input."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        print(f"hrlfd: error: {' '.join(message.split())} (see hrlfd --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hrlfd", description=__doc__.splitlines()[0])
+    p = _Parser(prog="hrlfd", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("train", help="train a recipe: hrlfd train maze algo=rbrs seed=0 ...")
     t.add_argument("recipe", nargs="?", help=f"one of {', '.join(RECIPES)}")
