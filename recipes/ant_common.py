@@ -67,7 +67,7 @@ from hrlfd.losses.manager import ManagerLoss
 from hrlfd.modules.correction import off_policy_subgoal_correction
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.masking import MaskedObservation
-from hrlfd.modules.networks import AdjacencyNetwork, ScaledSquash, mlp
+from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
 from hrlfd.numerics import NonFiniteError, check_grads, check_loss, check_params
 from hrlfd.run_logging import LOGGERS, RunLogger
@@ -87,12 +87,40 @@ from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, Subgoal
 # ---------------------------------------------------------------------------------------------- the tasks
 @dataclass(frozen=True)
 class AntTask:
-    """What differs between the two Ant tasks: env, state width, whether the manager sees a desired goal."""
+    """What differs between the tasks of the continuous agent: env, widths, goal space, what the manager sees.
+
+    The defaults are the Ant tasks'; :class:`hrlfd.recipes.metaworld_common.MetaWorldTask` overrides them (goal =
+    hand xyz, 4 actions in ±1, nothing masked, success from the env).
+
+    Attributes:
+        goal_dim: d of the goal space φ(s) = s[:d] (Ant: x, y).
+        action_dim, action_limit: the controller's actions, in [−limit, limit].
+        n_masked: leading state dims the controller is blind to (HRAC's no-xy: 2; 0 = it sees the full state).
+        cell_size: the adjacency graph's cells are round(φ(s) / cell_size); ψ reads φ / cell_size.
+        eval_seed_offset: the evaluation env is seeded ``seed + eval_seed_offset``.
+    """
 
     name: str
     env_id: str
     obs_dim: int
     has_goal: bool  # Ant Maze: the manager sees (s, G); Ant Gather: s only (goal_dim = 0)
+    goal_dim: int = 2
+    action_dim: int = N_ACTUATORS
+    action_limit: float = float(CTRL_LIMIT)
+    n_masked: int = 2
+    cell_size: float = 1.0
+    eval_seed_offset: int = 100
+
+    @property
+    def has_success(self) -> bool:
+        """Whether evaluation reports a success rate (Ant Maze: reaching G; Ant Gather: no, the return)."""
+        return self.has_goal
+
+    def register_validators(self) -> None:
+        """Make this task's demo checks known to :data:`hrlfd.data.demo.ENV_VALIDATORS` (lazily)."""
+        from hrlfd.data.ant_demos import register_ant_validators
+
+        register_ant_validators()
 
     def base_env(self, cfg: AntConfig, batch: int, seed: int, evaluate: bool = False):
         if self.has_goal:
@@ -201,7 +229,16 @@ class AntConfig:
 
     @property
     def task(self) -> AntTask:
-        return TASKS[self.recipe]
+        return self.known_tasks()[self.recipe]
+
+    def known_tasks(self) -> dict[str, AntTask]:
+        """The tasks this config family can run (subclasses for other envs return theirs)."""
+        return TASKS
+
+    @property
+    def eval_steps(self) -> int:
+        """Length of an evaluation episode (Ant: the training horizon)."""
+        return self.max_steps
 
     @property
     def uses_demo(self) -> bool:
@@ -210,9 +247,8 @@ class AntConfig:
 
     def validate(self) -> None:
         apply_algo_preset(self)
-        require(
-            self.recipe in TASKS, f"unknown Ant recipe {self.recipe!r}; expected one of {', '.join(TASKS)}"
-        )
+        tasks = self.known_tasks()
+        require(self.recipe in tasks, f"unknown recipe {self.recipe!r}; expected one of {', '.join(tasks)}")
         require(self.frames > 0, f"frames must be > 0, got {self.frames}")
         require(self.k >= 1, f"k must be ≥ 1, got {self.k}")
         for name in (
@@ -290,34 +326,42 @@ def make_env(cfg: AntConfig, batch: int, seed: int, *, evaluate: bool = False) -
     return TransformedEnv(
         task.base_env(cfg, batch, seed, evaluate),
         Compose(
-            SubgoalTransition(cfg.k, 2, relative=True),
-            IntrinsicReward("distance", 2, relative=True, scale=cfg.ctrl_rew_scale),
-            SegmentAggregator(cfg.k, task.obs_dim, (N_ACTUATORS,), action_dtype=torch.float32),
+            SubgoalTransition(cfg.k, task.goal_dim, relative=True),
+            IntrinsicReward("distance", task.goal_dim, relative=True, scale=cfg.ctrl_rew_scale),
+            SegmentAggregator(
+                cfg.k, task.obs_dim, (task.action_dim,), goal_dim=task.goal_dim, action_dtype=torch.float32
+            ),
             RewardSum(in_keys=["reward"]),
         ),
     )
 
 
 def make_agent(cfg: AntConfig, device: torch.device) -> SimpleNamespace:
-    """Manager actor/critics, controller actor/critics (blind to x, y), ψ and the two hierarchical policies."""
+    """Manager actor/critics, controller actor/critics (blind to the first ``task.n_masked`` dims: Ant x, y), ψ and
+    the two hierarchical policies. ``agent.psi`` is ψ on goal-space points (ψ(φ / cell_size)), for the hinges."""
     task, h = cfg.task, cfg.hidden
-    man_in = task.obs_dim + (2 if task.has_goal else 0)
-    s = torch.full((2,), cfg.subgoal_scale)
-    a_max = torch.full((N_ACTUATORS,), float(CTRL_LIMIT))
+    d, n_act = task.goal_dim, task.action_dim
+    man_in = task.obs_dim + (d if task.has_goal else 0)
+    s = torch.full((d,), cfg.subgoal_scale)
+    a_max = torch.full((n_act,), float(task.action_limit))
     manager = TensorDictModule(
-        ScaledSquash(mlp(man_in, 2, h), -s, s, "tanh"), in_keys=task.manager_keys, out_keys=["action"]
+        ScaledSquash(mlp(man_in, d, h), -s, s, "tanh"), in_keys=task.manager_keys, out_keys=["action"]
     )
-    man_critics = [mlp(man_in + 2, 1, h) for _ in range(2)]
-    ctrl_actor = MaskedObservation(ScaledSquash(mlp(task.obs_dim + 2, N_ACTUATORS, h), -a_max, a_max, "tanh"))
-    ctrl_critics = [MaskedObservation(mlp(task.obs_dim + 2 + N_ACTUATORS, 1, h)) for _ in range(2)]
+    man_critics = [mlp(man_in + d, 1, h) for _ in range(2)]
+    masked = task.n_masked
+    ctrl_actor = MaskedObservation(
+        ScaledSquash(mlp(task.obs_dim + d, n_act, h), -a_max, a_max, "tanh"), masked
+    )
+    ctrl_critics = [MaskedObservation(mlp(task.obs_dim + d + n_act, 1, h), masked) for _ in range(2)]
     controller = TensorDictModule(ctrl_actor, in_keys=["observation", "subgoal"], out_keys=["action"])
-    action_spec = Bounded(low=-a_max, high=a_max, shape=(N_ACTUATORS,))
+    action_spec = Bounded(low=-a_max, high=a_max, shape=(n_act,))
     noise = AdditiveGaussianModule(
         action_spec, sigma_init=cfg.ctrl_noise, sigma_end=cfg.ctrl_noise, annealing_num_steps=1
     )
     gate = ManagerStep(manager, low=-s, high=s, relative=True, noise_std=cfg.man_noise, mode="noisy")
     eval_gate = ManagerStep(manager, low=-s, high=s, relative=True, mode="deterministic")
-    anet = AdjacencyNetwork(2)
+    anet = AdjacencyNetwork(d)
+    psi = anet if task.cell_size == 1.0 else ScaledInput(anet, task.cell_size, 1)
     agent = SimpleNamespace(
         manager=manager,
         man_critics=man_critics,
@@ -325,12 +369,13 @@ def make_agent(cfg: AntConfig, device: torch.device) -> SimpleNamespace:
         ctrl_critics=ctrl_critics,
         controller=controller,
         anet=anet,
+        psi=psi,
         gate=gate,
         policy=TensorDictSequential(gate, controller, noise),
         eval_policy=TensorDictSequential(eval_gate, controller),
         subgoal_scale=s,
     )
-    for mod in (manager, *man_critics, *ctrl_critics, controller, anet, agent.policy, agent.eval_policy):
+    for mod in (manager, *man_critics, *ctrl_critics, controller, psi, agent.policy, agent.eval_policy):
         mod.to(device)
     return agent
 
@@ -340,13 +385,14 @@ def make_losses(cfg: AntConfig, agent: SimpleNamespace, demo, device) -> SimpleN
     man = ManagerLoss(
         agent.manager.module,
         agent.man_critics,
-        adjacency_network=agent.anet,
-        demo_goals=None if demo is None or not cfg.eta_reachability else demo.states[:, :2],
+        adjacency_network=agent.psi,
+        demo_goals=None if demo is None or not cfg.eta_reachability else demo.states[:, : task.goal_dim],
         eta_adjacency=cfg.eta_adjacency,
         eta_reachability=cfg.eta_reachability,
         epsilon=cfg.epsilon,
         reach_c=cfg.m / cfg.k,
         relative=True,
+        goal_dim=task.goal_dim,
         input_keys=task.manager_keys,
         action_low=-s,
         action_high=s,
@@ -366,7 +412,7 @@ def make_losses(cfg: AntConfig, agent: SimpleNamespace, demo, device) -> SimpleN
             sigma_a=cfg.sim_sigma_a,
             subgoal_weight=cfg.sim_subgoal_weight,
         )
-    a_max = torch.full((N_ACTUATORS,), float(CTRL_LIMIT))
+    a_max = torch.full((task.action_dim,), float(task.action_limit))
     ctrl = ControllerTD3Loss(
         agent.ctrl_actor,
         agent.ctrl_critics,
@@ -508,6 +554,7 @@ def manager_update(losses, opts, batch: TensorDict, cfg: AntConfig, where: str) 
             batch["next", "observation"],
             n_samples=cfg.man_candidates,
             scale=cfg.subgoal_scale,
+            goal_dim=cfg.task.goal_dim,
         )
         batch.set("action", g)
         kept = (idx == 0).float().mean()
@@ -548,10 +595,10 @@ class AntTrainer:
         self.losses = make_losses(cfg, self.agent, demo, device)
         self.opts = make_optimizers(cfg, self.losses)
         self.rbs = make_buffers(cfg, device)
-        self.graph = AdjacencyGraph(cfg.k, capacity=cfg.adj_capacity)
+        self.graph = AdjacencyGraph(cfg.k, self.task.goal_dim, capacity=cfg.adj_capacity)
         if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
-            self.graph.add_trajectory(demo.states[:, :2])
-        self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, evaluate=True)
+            self.graph.add_trajectory(self.cells(demo.states))
+        self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + self.task.eval_seed_offset, evaluate=True)
         self.means = Means()
         self.phase = "main"
         self.frames = 0
@@ -565,6 +612,11 @@ class AntTrainer:
         self.t0 = time.perf_counter()
         self.logger: RunLogger | None = None
         self.bar = None
+
+    def cells(self, states: torch.Tensor) -> torch.Tensor:
+        """φ(s) / cell_size: the adjacency graph's coordinates (Ant: x, y as they are)."""
+        phi = states[..., : self.task.goal_dim]
+        return phi if self.task.cell_size == 1.0 else phi / self.task.cell_size
 
     # ------------------------------------------------------------------ state
     def buffers(self) -> dict[str, TensorDictReplayBuffer]:
@@ -636,9 +688,9 @@ class AntTrainer:
     def run_eval(self) -> None:
         cfg = self.cfg
         check_params(self.modules(), f"frame {self.frames} (evaluation)")
-        res = evaluate(self.eval_env, self.agent.eval_policy, cfg.max_steps)
+        res = evaluate(self.eval_env, self.agent.eval_policy, cfg.eval_steps, goal_dim=self.task.goal_dim)
         wall = self.wall_s()
-        success = res.success if self.task.has_goal else float("nan")  # Gather: the metric is the return
+        success = res.success if self.task.has_success else float("nan")  # Gather: the metric is the return
         row = {
             "frames": self.frames,
             "wall_s": wall,
@@ -687,7 +739,7 @@ class AntTrainer:
         self.frames += batch.numel()
         if self.bar is not None:
             self.bar.update(batch.numel())
-        self.graph.add_batch(batch["next", "observation"][..., :2], batch["collector", "traj_ids"])
+        self.graph.add_batch(self.cells(batch["next", "observation"]), batch["collector", "traj_ids"])
         self.rbs["ll_buffer"].extend(low_level_transitions(batch))
         hl = high_level_transitions(batch, self.task, cfg.man_rew_scale)
         if hl.numel():
@@ -787,10 +839,9 @@ def _progress(cfg: AntConfig, initial: int = 0):
 
 # ---------------------------------------------------------------------------------------------- entry points
 def _load_demo(cfg: AntConfig, path):
-    from hrlfd.data.ant_demos import register_ant_validators
     from hrlfd.data.demo import load_demo
 
-    register_ant_validators()
+    cfg.task.register_validators()
     return load_demo(path, env_id=cfg.task.env_id)
 
 
@@ -859,9 +910,10 @@ def evaluate_run(
 ) -> dict[str, float]:
     """HRAC's evaluation of a run's checkpoint: Ant Maze success rate at (0, 16) and return; Gather return."""
     cfg, agent = load_agent(config_cls, run_dir)
-    env = make_env(cfg, episodes, (cfg.seed + 100) if seed is None else seed, evaluate=True)
-    res = evaluate(env, agent.eval_policy, cfg.max_steps)
+    task = cfg.task
+    env = make_env(cfg, episodes, (cfg.seed + task.eval_seed_offset) if seed is None else seed, evaluate=True)
+    res = evaluate(env, agent.eval_policy, cfg.eval_steps, goal_dim=task.goal_dim)
     out = {"eval_reward": res.reward, "eval_steps": res.steps}
-    if cfg.task.has_goal:
+    if task.has_success:
         out.update(eval_success=res.success, eval_success_steps=res.success_steps)
     return out

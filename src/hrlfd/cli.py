@@ -20,8 +20,10 @@ RECIPES: dict[str, str] = {
     "maze": "hrlfd.recipes.maze",
     "ant_maze": "hrlfd.recipes.ant_maze",
     "ant_gather": "hrlfd.recipes.ant_gather",
+    "door_open": "hrlfd.recipes.door_open",
+    "drawer_open": "hrlfd.recipes.drawer_open",
 }
-DEMO_TASKS = ("maze",)  # demo make
+DEMO_TASKS = ("maze", "door_open", "drawer_open")  # demo make
 IMPORT_TASKS = ("maze", "ant_maze", "ant_gather")  # demo import (the authors' NumPy files)
 
 
@@ -113,10 +115,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
             quality, seed = int(kv.get("quality", "4")), int(kv.get("seed", "0"))
         except ValueError:
             raise HrlfdError("quality and seed must be integers") from None
-        from hrlfd.data.maze_demos import make_maze_demo
-
         try:
-            demo = make_maze_demo(quality, seed=seed)
+            if args.task == "maze":
+                from hrlfd.data.maze_demos import make_maze_demo
+
+                demo = make_maze_demo(quality, seed=seed)
+            else:
+                from hrlfd.data.metaworld_demos import make_demo
+
+                demo = make_demo(args.task, quality, seed)
         except ValueError as e:
             raise HrlfdError(str(e).splitlines()[0]) from None
         out = Path(kv.get("out", f"{args.task}_q{quality}.pt"))
@@ -141,8 +148,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"demo: {args.out}")
     elif args.demo_cmd == "show":
         from hrlfd.data.ant_demos import register_ant_validators
+        from hrlfd.data.metaworld_demos import register_metaworld_validators
 
         register_ant_validators()
+        register_metaworld_validators()
         demo = demos.load_demo(args.demo)
         print(demos.summarize_demo(demo))
         if args.png:

@@ -1,0 +1,195 @@
+"""The continuous two-level agent of :mod:`hrlfd.recipes.ant_common` on Meta-World door-open / drawer-open.
+
+``recipes/door_open.py`` and ``recipes/drawer_open.py`` are this module with their task. What changes from the Ant
+recipes (everything else — TD3 on both levels, HIRO's off-policy correction, the adjacency and reachability hinges,
+the similarity shaping in the controller's TD target, the resumable :class:`~hrlfd.recipes.ant_common.AntTrainer` —
+is the Ant agent as it is):
+
+* goal space: the hand position φ(s) = s[0:3] (metres); relative subgoals g ∈ [−σ, σ]³ every k = 5 steps, with
+  σ = min(k · 1 cm, ½ · the workspace's smallest extent) = 5 cm — Meta-World moves the mocap target by at most
+  ``action_scale`` = 1 cm per axis and step, so σ is what k steps can reach, and it fits the workspace
+  (:data:`hrlfd.envs.metaworld_env.HAND_WORKSPACE`);
+* the manager sees the full 39-d observation (the task goal is observable in MT1, obs[36:39]); the controller sees
+  (s, g) with nothing masked; its actions are Meta-World's 4 in [−1, 1];
+* intrinsic reward −100 · ‖φ(s) + g − φ(s')‖ (centimetres), manager reward 0.1 · Σ r_env over the segment;
+* the adjacency graph on 2 cm hand cells (ψ reads φ / 2 cm), the similarity kernels in metres and action units;
+* success from the env's ``("next", "success")``: the evaluation env stops an episode at its first success, so
+  ``eval_success`` is the success rate over ``eval_episodes`` = 50 held-out variations (``seed + 1000 + i``).
+
+Two protocols (``protocol=``):
+
+* ``paper`` (default): 500 training episodes of 25 steps (12 500 frames), evaluation episodes of 50 steps;
+* ``standard``: Meta-World's 500-step episodes for training and evaluation (1 M frames by default).
+
+Keys left as None take the protocol's value (:data:`PROTOCOLS`); explicit values win.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+
+from hrlfd.recipes import ant_common
+from hrlfd.recipes.ant_common import AntConfig, AntTask
+
+from hrlfd.config import require
+from hrlfd.envs.metaworld_env import ACTION_DIM, HAND_WORKSPACE, OBS_DIM
+
+#: Meta-World's ``action_scale``: the largest mocap move per axis and step (metres).
+HAND_STEP = 0.01
+#: The defaults each protocol gives to the keys left as None.
+PROTOCOLS: dict[str, dict[str, int]] = {
+    "paper": {
+        "max_steps": 25,
+        "eval_max_steps": 50,
+        "frames": 12_500,
+        "eval_every": 500,
+        "learning_starts": 250,
+        "adj_retrain_frames": 2_500,
+        "ctrl_buffer": 12_500,  # every frame of the run
+        "man_buffer": 2_500,
+    },
+    "standard": {
+        "max_steps": 500,
+        "eval_max_steps": 500,
+        "frames": 1_000_000,
+        "eval_every": 10_000,
+        "learning_starts": 2_500,
+        "adj_retrain_frames": 50_000,
+        "ctrl_buffer": 200_000,
+        "man_buffer": 200_000,
+    },
+}
+
+
+@dataclass(frozen=True)
+class MetaWorldTask(AntTask):
+    """A Meta-World MT1 task for the continuous agent: hand xyz goals, 4 actions in ±1, success from the env."""
+
+    @property
+    def has_success(self) -> bool:
+        return True
+
+    def register_validators(self) -> None:
+        from hrlfd.data.metaworld_demos import register_metaworld_validators
+
+        register_metaworld_validators()
+
+    def base_env(self, cfg: AntConfig, batch: int, seed: int, evaluate: bool = False):
+        from hrlfd.envs.metaworld_batch import MetaWorldBatchEnv
+
+        return MetaWorldBatchEnv(
+            self.name,
+            batch,
+            seed=seed,
+            max_episode_steps=cfg.eval_steps if evaluate else cfg.max_steps,
+            terminate_on_success=evaluate,
+        )
+
+
+def _task(name: str) -> MetaWorldTask:
+    from hrlfd.data.metaworld_demos import METAWORLD_DEMO_ENV_IDS
+
+    return MetaWorldTask(
+        name,
+        METAWORLD_DEMO_ENV_IDS[name],
+        OBS_DIM,
+        has_goal=False,  # the goal is inside the observation: the manager reads "observation" only
+        goal_dim=3,
+        action_dim=ACTION_DIM,
+        action_limit=1.0,
+        n_masked=0,
+        cell_size=0.02,
+        eval_seed_offset=1000,
+    )
+
+
+TASKS: dict[str, MetaWorldTask] = {name: _task(name) for name in ("door_open", "drawer_open")}
+
+
+@dataclass
+class MetaWorldConfig(AntConfig):
+    """The Ant recipes' knobs (:class:`~hrlfd.recipes.ant_common.AntConfig`) with Meta-World's defaults.
+
+    None: from ``protocol`` (:data:`PROTOCOLS`), or — ``subgoal_scale`` and the manager's noises — from k and the
+    workspace (module doc; the noises keep HRAC's ratios to the scale: 0.1, 0.02, 0.05).
+    """
+
+    recipe: str = "door_open"
+    protocol: str = "paper"  # paper | standard
+    frames: int | None = None
+    max_steps: int | None = None
+    eval_max_steps: int | None = None
+    eval_every: int | None = None
+    learning_starts: int | None = None
+    adj_retrain_frames: int | None = None
+    ctrl_buffer: int | None = None
+    man_buffer: int | None = None
+    eval_episodes: int = 50
+    num_envs: int = 1
+    rollout_len: int = 25
+    k: int = 5
+    subgoal_scale: float | None = None
+    man_noise: float | None = None
+    man_policy_noise: float | None = None
+    man_noise_clip: float | None = None
+    man_updates_per_frame: float = 0.2  # one manager update per k-step segment, as HRAC
+    man_rew_scale: float = 0.1
+    ctrl_noise: float = 0.1
+    ctrl_policy_noise: float = 0.2
+    ctrl_noise_clip: float = 0.5
+    ctrl_rew_scale: float = 100.0  # the intrinsic distance in centimetres
+    sim_sigma_s: float = 0.05  # metres, on the hand position
+    sim_sigma_g: float = 0.02  # metres, on the relative subgoal
+    sim_sigma_a: float = 0.5  # on the ±1 actions
+    checkpoint_every: int = 5_000
+
+    def known_tasks(self) -> dict[str, AntTask]:
+        return TASKS
+
+    @property
+    def eval_steps(self) -> int:
+        return self.eval_max_steps
+
+    def validate(self) -> None:
+        require(
+            self.protocol in PROTOCOLS,
+            f"unknown protocol {self.protocol!r}; expected one of {', '.join(PROTOCOLS)}",
+        )
+        for key, value in PROTOCOLS[self.protocol].items():
+            if getattr(self, key) is None:
+                setattr(self, key, value)
+        require(
+            1 <= self.max_steps <= 500 and 1 <= self.eval_max_steps <= 500,
+            f"max_steps and eval_max_steps must lie in 1..500 (Meta-World's horizon), "
+            f"got {self.max_steps} and {self.eval_max_steps}",
+        )
+        require(self.k >= 1, f"k must be ≥ 1, got {self.k}")
+        if self.subgoal_scale is None:
+            low, high = HAND_WORKSPACE.get(self.recipe, HAND_WORKSPACE["door_open"])
+            half = min(h - lo for lo, h in zip(low, high)) / 2
+            self.subgoal_scale = round(min(self.k * HAND_STEP, half), 6)
+        for key, ratio in (("man_noise", 0.1), ("man_policy_noise", 0.02), ("man_noise_clip", 0.05)):
+            if getattr(self, key) is None and self.subgoal_scale is not None:
+                setattr(self, key, ratio * self.subgoal_scale)
+        super().validate()
+
+
+# ---------------------------------------------------------------------------------------------- entry points
+def train(cfg: MetaWorldConfig, resume: bool = False) -> Path:
+    """Train one agent; returns the run directory (see :func:`hrlfd.recipes.ant_common.train`)."""
+    return ant_common.train(cfg, resume)
+
+
+def load_agent(
+    config_cls: type[MetaWorldConfig], run_dir: Path, device="cpu"
+) -> tuple[MetaWorldConfig, SimpleNamespace]:
+    return ant_common.load_agent(config_cls, run_dir, device)
+
+
+def evaluate_run(
+    config_cls: type[MetaWorldConfig], run_dir: Path, episodes: int = 50, seed: int | None = None
+) -> dict[str, float]:
+    """Success rate over ``episodes`` held-out variations (default: those of the run's own evaluation)."""
+    return ant_common.evaluate_run(config_cls, run_dir, episodes, seed)

@@ -1,0 +1,228 @@
+r"""Demonstrations of Meta-World door-open / drawer-open from Meta-World's scripted expert, graded by noise and delays.
+
+A demo of quality q is one successful but suboptimal episode of the *noisy expert* of level q: at every step the
+expert's action :math:`a^E_t` is corrupted as
+
+.. math::
+    \tilde a_t = \begin{cases} \tilde a_{t-1} & \text{with probability } p_q \text{ (a delay: the previous command
+    is held)}\\ \mathrm{clip}(a^E_t + \sigma_q\,\epsilon_t,\,-1,\,1),\ \epsilon_t\sim\mathcal N(0, I) &
+    \text{otherwise}\end{cases}
+
+with (σ_q, p_q) from :data:`QUALITY_LEVELS` (q = 5 is the clean expert). The quality is *measured*: before the demo
+is recorded, the noisy expert runs ``eval_episodes`` episodes (500 steps, stopped at the first success) and the
+metadata stores its success rate and mean steps to success; the demo is the first successful episode after those.
+
+The demo holds ⟨s_t, g_t, a_t⟩ for t < T (T = the step of the first success): the 39-d states, the 4-d actions, and
+relative hand subgoals in hindsight every k steps, :math:`g_t = \mathrm{hand}(s_{\min(kj+k, T)}) -
+\mathrm{hand}(s_t)` for t in segment j (:func:`hrlfd.data.ant_demos.hindsight_subgoals` with ``goal_dim`` 3), i.e.
+what each k-step segment actually reached, carried through the segment by h(s, g, s') = φ(s) + g − φ(s').
+
+:func:`register_metaworld_validators` adds the two env ids to :data:`hrlfd.data.demo.ENV_VALIDATORS` (lazily, like
+:mod:`hrlfd.data.ant_demos`). :func:`make_demo` is the CLI entry point (``hrlfd demo make door_open quality=Q``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from hrlfd.data.ant_demos import hindsight_subgoals
+from hrlfd.data.demo import ENV_VALIDATORS, DemoError, Demonstration, _err, _first_bad
+from hrlfd.envs.metaworld_env import (
+    ACTION_DIM,
+    MAX_PATH_LENGTH,
+    METAWORLD_TASKS,
+    OBS_DIM,
+    hand_workspace,
+    make_metaworld_env,
+    scripted_expert,
+)
+
+#: quality → (action-noise std σ_q, delay probability p_q); 5 is Meta-World's scripted expert itself.
+QUALITY_LEVELS: dict[int, tuple[float, float]] = {
+    1: (0.8, 0.6),
+    2: (0.5, 0.45),
+    3: (0.3, 0.3),
+    4: (0.15, 0.15),
+    5: (0.0, 0.0),
+}
+#: Demo env ids: the gymnasium id and the MT1 env name, e.g. ``"Meta-World/MT1/door-open-v3"``.
+METAWORLD_DEMO_ENV_IDS: dict[str, str] = {
+    task: f"Meta-World/MT1/{name}" for task, name in METAWORLD_TASKS.items()
+}
+_TASK_OF_ENV_ID = {v: k for k, v in METAWORLD_DEMO_ENV_IDS.items()}
+#: Slack around the hand workspace for demo states (the hand lags the clipped mocap target by a few mm).
+WORKSPACE_SLACK = 0.05
+
+
+def _validate_metaworld(demo: Demonstration, source: str) -> None:
+    """Meta-World checks: (T, 39) states with the hand in the workspace, relative 3-d subgoals, (T, 4) actions in ±1."""
+    task = _TASK_OF_ENV_ID[demo.env_id]
+    if demo.states.shape[1] != OBS_DIM:
+        raise _err(source, f"states must have {OBS_DIM} dims for '{demo.env_id}', got {demo.states.shape[1]}")
+    if demo.subgoals.shape[1] != 3:
+        raise _err(
+            source,
+            f"subgoals must have 3 dims (hand x, y, z) for '{demo.env_id}', got {demo.subgoals.shape[1]}",
+        )
+    if demo.subgoal_kind != "relative":
+        raise _err(source, f"subgoals must be relative for '{demo.env_id}', got {demo.subgoal_kind!r}")
+    low, high = hand_workspace(task)
+    hand = demo.states[:, :3]
+    out = (hand < low - WORKSPACE_SLACK) | (hand > high + WORKSPACE_SLACK)
+    if out.any():
+        t = _first_bad(out)
+        raise _err(source, f"hand position {tuple(hand[t].tolist())} at step {t} is outside the workspace")
+    extent = high - low + WORKSPACE_SLACK
+    too_far = demo.subgoals.abs() > extent
+    if too_far.any():
+        raise _err(source, f"subgoal at step {_first_bad(too_far)} is larger than the workspace")
+    a = demo.actions
+    if a is not None:
+        if a.dtype != torch.float32 or a.dim() != 2 or a.shape[1] != ACTION_DIM:
+            raise _err(source, f"actions must be float32 (T, {ACTION_DIM}), got {a.dtype} {tuple(a.shape)}")
+        bad = a.abs() > 1.0 + 1e-6
+        if bad.any():
+            raise _err(source, f"action at step {_first_bad(bad)} is outside ±1")
+
+
+def register_metaworld_validators() -> None:
+    """Add the Meta-World checks to :data:`~hrlfd.data.demo.ENV_VALIDATORS` (idempotent; not at import time)."""
+    for env_id in METAWORLD_DEMO_ENV_IDS.values():
+        ENV_VALIDATORS.setdefault(env_id, _validate_metaworld)
+
+
+class NoisyExpert:
+    """Meta-World's scripted expert with Gaussian action noise σ and delays (hold the last action) of probability p.
+
+    Call :meth:`reset` at every episode start; ``__call__(obs)`` takes one (39,) observation and returns (4,) float32.
+    """
+
+    def __init__(self, task: str, noise: float, delay: float, rng: np.random.Generator) -> None:
+        self.expert = scripted_expert(task)
+        self.noise, self.delay, self.rng = float(noise), float(delay), rng
+        self.last: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.last = None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self.last is not None and self.delay > 0 and self.rng.random() < self.delay:
+            return self.last
+        action = self.expert(obs)
+        if self.noise > 0:
+            action = action + self.noise * self.rng.standard_normal(ACTION_DIM).astype(np.float32)
+        self.last = np.clip(action, -1.0, 1.0).astype(np.float32)
+        return self.last
+
+
+def _episode(env, policy: NoisyExpert, horizon: int) -> tuple[np.ndarray, np.ndarray, bool]:
+    """One episode stopped at its first success: states (T+1, 39), actions (T, 4), success."""
+    obs, _ = env.reset()
+    policy.reset()
+    states, actions = [obs], []
+    success = False
+    for _ in range(horizon):
+        action = policy(obs)
+        obs, _, _, truncated, info = env.step(action)
+        states.append(obs)
+        actions.append(action)
+        if info["success"][0]:
+            success = True
+            break
+        if truncated:
+            break
+    return np.stack(states), np.stack(actions), success
+
+
+def make_metaworld_demo(
+    task: str,
+    quality: int,
+    seed: int = 0,
+    *,
+    k: int = 5,
+    eval_episodes: int = 10,
+    max_tries: int = 20,
+    horizon: int = MAX_PATH_LENGTH,
+) -> Demonstration:
+    """A demo of ``task`` by the noisy expert of level ``quality`` (1..5), its measured quality in the metadata.
+
+    Args:
+        task: ``"door_open"`` or ``"drawer_open"``.
+        quality: key of :data:`QUALITY_LEVELS` (5: the clean expert).
+        seed: seeds the env's variations (``make_metaworld_env(task, seed)``) and the noise.
+        k: the subgoal period of the hindsight subgoals (the recipes' k).
+        eval_episodes: episodes measured before the demo is recorded (success rate, steps to success).
+        max_tries: episodes tried after those for a successful one; none → :class:`DemoError`.
+        horizon: episode limit (Meta-World's 500).
+
+    Metadata: task, quality, noise, delay, seed, k, measured ``success_rate`` and ``mean_success_steps`` (over the
+    ``eval_episodes``; None when none succeeded), ``success_speed`` (:func:`success_speed`), ``steps`` and source.
+    """
+    if quality not in QUALITY_LEVELS:
+        raise DemoError(f"quality must be one of {sorted(QUALITY_LEVELS)}, got {quality}")
+    if k < 1 or eval_episodes < 1 or max_tries < 1:
+        raise DemoError("k, eval_episodes and max_tries must be ≥ 1")
+    register_metaworld_validators()
+    noise, delay = QUALITY_LEVELS[quality]
+    env = make_metaworld_env(
+        task, seed, max_episode_steps=horizon
+    )._env  # the gymnasium chain: no TorchRL per step
+    policy = NoisyExpert(task, noise, delay, np.random.default_rng(seed))
+    lengths = []
+    for _ in range(eval_episodes):
+        _, actions, success = _episode(env, policy, horizon)
+        lengths.append(len(actions) if success else None)
+    done = [n for n in lengths if n is not None]
+    rate = len(done) / eval_episodes
+    mean_steps = float(np.mean(done)) if done else None
+    tries, success = 0, False
+    while not success and tries < max_tries:
+        states, actions, success = _episode(env, policy, horizon)
+        tries += 1
+    if not success:
+        raise DemoError(
+            f"the quality-{quality} expert of {task} did not succeed in {max_tries} episodes "
+            f"(measured success rate {rate:.2f}); try another seed or a higher quality"
+        )
+    env_id = METAWORLD_DEMO_ENV_IDS[task]
+    s = torch.from_numpy(states).float()
+    demo = Demonstration(
+        states=s[:-1].contiguous(),
+        subgoals=hindsight_subgoals(s, k, goal_dim=3).float().contiguous(),
+        actions=torch.from_numpy(actions).float().contiguous(),
+        env_id=env_id,
+        subgoal_kind="relative",
+        metadata={
+            "source": "scripted_expert",
+            "task": task,
+            "quality": int(quality),
+            "noise": float(noise),
+            "delay": float(delay),
+            "seed": int(seed),
+            "k": int(k),
+            "eval_episodes": int(eval_episodes),
+            "success_rate": float(rate),
+            "mean_success_steps": mean_steps,
+            "success_speed": success_speed(rate, mean_steps),
+            "steps": len(actions),
+            "episode": eval_episodes + tries - 1,
+            "reached_goal": True,
+        },
+    )
+    ENV_VALIDATORS[env_id](demo, f"{task} quality {quality}")
+    return demo
+
+
+def success_speed(rate: float, mean_steps: float | None) -> float:
+    """The grading measure: success rate per step to success (0 when nothing succeeded); higher is better."""
+    return 0.0 if not mean_steps or math.isnan(mean_steps) else rate / mean_steps
+
+
+def make_demo(task: str, quality: int, seed: int = 0) -> Demonstration:
+    """CLI entry point: ``hrlfd demo make door_open|drawer_open quality=Q [seed=S]``."""
+    if task not in METAWORLD_TASKS:
+        raise DemoError(f"unknown Meta-World task {task!r}; expected one of {', '.join(METAWORLD_TASKS)}")
+    return make_metaworld_demo(task, int(quality), int(seed))

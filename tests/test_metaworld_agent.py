@@ -1,0 +1,222 @@
+"""Meta-World door_open / drawer_open: the batched env's exact checkpoint, noisy-expert demos graded by measured
+success speed, the continuous agent on the hand's xyz, and tiny runs of both recipes under both protocols (every
+algo variant once; resume = uninterrupted)."""
+
+import csv
+import math
+from pathlib import Path
+
+import hrlfd.recipes.door_open as door_open
+import hrlfd.recipes.drawer_open as drawer_open
+import pytest
+import torch
+from torchrl.envs import check_env_specs
+
+from hrlfd.config import parse_config
+from hrlfd.data.ant_demos import hindsight_subgoals
+from hrlfd.data.demo import ENV_VALIDATORS, DemoError, Demonstration, load_demo, save_demo, validate_demo
+from hrlfd.data.metaworld_demos import METAWORLD_DEMO_ENV_IDS, make_demo, make_metaworld_demo
+from hrlfd.envs.metaworld_batch import MetaWorldBatchEnv
+from hrlfd.runs import load_config
+
+RECIPES = {"door_open": door_open, "drawer_open": drawer_open}
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _demo_registry_left_as_found():
+    """The Meta-World validators registered here must not leak into other test modules' registry checks."""
+    saved = dict(ENV_VALIDATORS)
+    yield
+    ENV_VALIDATORS.clear()
+    ENV_VALIDATORS.update(saved)
+
+
+# ---------------------------------------------------------------------------------------------- batched env
+def test_batch_env_specs_and_runtime_state_continues_exactly_through_resets():
+    env = MetaWorldBatchEnv("drawer_open", 2, seed=0, max_episode_steps=7)  # resets inside the continued part
+    check_env_specs(env)
+    gen = torch.Generator().manual_seed(0)
+    actions = [2 * torch.rand(2, 4, generator=gen) - 1 for _ in range(24)]
+
+    def roll(e, td, acts):
+        out = []
+        for a in acts:
+            nxt, td = e.step_and_maybe_reset(td.set("action", a))
+            out.append(torch.cat([nxt["next", "observation"], nxt["next", "reward"]], -1))
+        return torch.stack(out), td
+
+    _, td = roll(env, env.reset(), actions[:10])
+    state, carried = env.runtime_state(), td.clone()
+    ref, _ = roll(env, td, actions[10:])
+    other = MetaWorldBatchEnv("drawer_open", 2, seed=0, max_episode_steps=7)
+    other.reset()
+    other.load_runtime_state(state)
+    torch.testing.assert_close(roll(other, carried.clone(), actions[10:])[0], ref, rtol=0, atol=0)
+    fresh = MetaWorldBatchEnv("drawer_open", 2, seed=0, max_episode_steps=7)
+    fresh.reset()
+    assert not torch.equal(roll(fresh, carried.clone(), actions[10:])[0], ref)  # the check can fail
+    with pytest.raises(ValueError, match="runtime state"):
+        MetaWorldBatchEnv("drawer_open", 1, seed=0).load_runtime_state(state)
+
+
+# ---------------------------------------------------------------------------------------------- demos
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory) -> dict[str, Path]:
+    """A quality-3 demo of each task, saved."""
+    out = {}
+    for task in RECIPES:
+        demo = make_demo(task, 3, 0)
+        out[task] = save_demo(demo, tmp_path_factory.mktemp("demo") / f"{task}_q3.pt")
+    return out
+
+
+@pytest.mark.parametrize("task", list(RECIPES))
+def test_demo_validates_and_round_trips(task, demos):
+    env_id = METAWORLD_DEMO_ENV_IDS[task]
+    demo = load_demo(demos[task], env_id=env_id)
+    m = demo.metadata
+    assert demo.subgoal_kind == "relative" and demo.states.shape[1] == 39 and demo.subgoals.shape[1] == 3
+    assert demo.actions.shape == (len(demo), 4) and demo.actions.abs().max() <= 1
+    assert m["quality"] == 3 and m["steps"] == len(demo) and m["k"] == 5 and m["reached_goal"]
+    assert 0 < m["success_rate"] <= 1 and m["mean_success_steps"] > 0
+    # hand subgoals every k steps: g_t = hand(s_end of segment) − hand(s_t); s_T is not stored, the last segment's is
+    full = torch.cat([demo.states, demo.states[-1:]])  # stand-in s_T for the rows before the last segment
+    k, n = 5, len(demo)
+    last_start = (n - 1) // k * k
+    torch.testing.assert_close(
+        demo.subgoals[:last_start], hindsight_subgoals(full, k, goal_dim=3)[:last_start]
+    )
+    torch.testing.assert_close(demo.subgoals[1], demo.states[5, :3] - demo.states[1, :3])
+    again = make_demo(task, 3, 0)  # deterministic given the seed
+    assert torch.equal(again.states, demo.states) and torch.equal(again.actions, demo.actions)
+    bad = Demonstration(demo.states, demo.subgoals, demo.actions * 3, env_id, "relative", {})
+    with pytest.raises(DemoError, match="outside ±1"):
+        validate_demo(bad, "bad")
+    bad = Demonstration(demo.states, demo.subgoals[:, :2], demo.actions, env_id, "relative", {})
+    with pytest.raises(DemoError, match="3 dims"):
+        validate_demo(bad, "bad")
+
+
+@pytest.mark.parametrize("task", list(RECIPES))
+def test_higher_quality_is_not_slower_to_succeed(task):
+    """Success speed = success rate / mean steps to success of the noisy expert, measured over 6 episodes."""
+    speed = {}
+    for q in (1, 3, 5):
+        m = make_metaworld_demo(task, q, 0, eval_episodes=6).metadata
+        speed[q] = m["success_speed"]
+        assert m["noise"] >= 0 and 0 <= m["delay"] < 1
+    assert speed[1] <= speed[3] <= speed[5], speed
+    assert speed[1] < speed[5]  # the grading is not flat
+    with pytest.raises(DemoError, match="quality"):
+        make_demo(task, 7, 0)
+
+
+# ---------------------------------------------------------------------------------------------- the agent
+def test_agent_on_hand_xyz_sees_the_full_state_and_fits_the_workspace():
+    cfg = parse_config(door_open.Config, ["hidden=16", "device=cpu", "algo=hrac"])
+    assert cfg.subgoal_scale == pytest.approx(0.05) and cfg.max_steps == 25 and cfg.eval_steps == 50
+    std = parse_config(door_open.Config, ["protocol=standard", "algo=hrac"])
+    assert std.max_steps == std.eval_steps == 500
+    agent = door_open.make_agent(cfg, torch.device("cpu"))
+    s, g = torch.randn(6, 39), 0.05 * torch.rand(6, 3)
+    a = agent.ctrl_actor(s, g)
+    assert a.shape == (6, 4) and a.abs().max() <= 1
+    moved = s.clone()
+    moved[:, :3] += 0.1
+    assert not torch.allclose(agent.ctrl_actor(moved, g), a)  # the controller sees the hand (nothing masked)
+    sub = agent.manager(door_open.make_env(cfg, 1, 0).reset())["action"]
+    assert sub.shape == (1, 3) and sub.abs().max() <= 0.05
+    torch.testing.assert_close(agent.psi(s[:, :3]), agent.anet(s[:, :3] / 0.02))  # ψ on 2 cm cells
+
+
+# ---------------------------------------------------------------------------------------------- recipes
+TINY = [
+    "frames=150",
+    "hidden=32",
+    "eval_every=75",
+    "eval_episodes=2",
+    "learning_starts=50",
+    "ctrl_batch=16",
+    "man_batch=16",
+    "ctrl_buffer=500",
+    "man_buffer=100",
+    "adj_retrain_frames=75",
+    "adj_epochs=1",
+    "checkpoint_every=75",
+    "logger=none",
+    "progress=false",
+    "device=cpu",
+]
+LOSSES = ("loss_controller_critic", "loss_controller_actor", "loss_manager_critic", "loss_manager_actor")
+
+
+def rows(run_dir: Path, drop=("wall_s",)) -> list[dict[str, str]]:
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
+
+
+@pytest.mark.parametrize(
+    ("task", "protocol", "algo"),
+    [
+        ("door_open", "paper", "rbrs"),
+        ("door_open", "standard", "hrac"),
+        ("drawer_open", "paper", "hrl_rs"),
+        ("drawer_open", "standard", "hrl0"),
+    ],
+)
+def test_smoke_both_tasks_both_protocols(tmp_path, demos, task, protocol, algo):
+    module = RECIPES[task]
+    extra = [f"demo={demos[task]}"] if algo in ("hrl_rs", "rbrs") else []
+    if protocol == "standard":
+        extra.append("eval_max_steps=100")  # a 500-step evaluation is the protocol; 100 keeps the test short
+    cfg = parse_config(
+        module.Config, [*TINY, f"run_dir={tmp_path / 'run'}", f"protocol={protocol}", f"algo={algo}", *extra]
+    )
+    run_dir = module.train(cfg)
+    got = rows(run_dir)
+    assert [int(r["frames"]) for r in got] == [75, 150]
+    for r in got:
+        for name in (*LOSSES, "eval_reward"):
+            assert math.isfinite(float(r[name])), (name, r[name])
+        assert 0.0 <= float(r["eval_success"]) <= 1.0
+        assert int(r["hl_buffer"]) > 0 and int(r["ll_buffer"]) > 0
+        assert float(r["eval_steps"]) <= cfg.eval_steps
+    if algo in ("hrl_rs", "rbrs"):
+        assert min(float(r["demo_potential"]) for r in got) > 0
+    assert (run_dir / "curve.png").is_file()
+    res = module.evaluate_run(run_dir, episodes=2)
+    assert 0.0 <= res["eval_success"] <= 1.0
+
+
+def test_drawer_open_resume_equals_uninterrupted(tmp_path, monkeypatch, demos):
+    """Stopped at frame 90 (batches of 15): mid-episode (the paper's 25 steps), between two evaluations."""
+    extra = ["algo=rbrs", f"demo={demos['drawer_open']}", "rollout_len=15"]
+
+    def cfg(run_dir, *more):
+        return parse_config(drawer_open.Config, [*TINY, f"run_dir={run_dir}", *extra, *more])
+
+    reference = drawer_open.train(cfg(tmp_path / "ref"))
+    run_dir = tmp_path / "run"
+    original = drawer_open.AntTrainer._boundary
+
+    def stop_at_90(self, collector):
+        if self.frames == 90 and self.stop_signal is None:
+            self.stop_signal = "SIGTERM"
+        return original(self, collector)
+
+    with monkeypatch.context() as m:
+        m.setattr(drawer_open.AntTrainer, "_boundary", stop_at_90)
+        with pytest.raises(KeyboardInterrupt, match="at frame 90"):
+            drawer_open.train(cfg(run_dir))
+    assert [int(r["frames"]) for r in rows(run_dir)] == [75]
+    saved = load_config(run_dir)
+    saved["run_dir"] = str(run_dir)
+    assert drawer_open.train(parse_config(drawer_open.Config, saved), resume=True) == run_dir
+    assert rows(run_dir) == rows(reference)
+    other = drawer_open.train(cfg(tmp_path / "other", "seed=1"))
+    assert rows(other) != rows(reference)
