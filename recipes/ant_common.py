@@ -917,3 +917,23 @@ def evaluate_run(
     if task.has_success:
         out.update(eval_success=res.success, eval_success_steps=res.success_steps)
     return out
+
+
+def recipe_functions(config_cls: type[AntConfig], common=None):
+    """``train`` / ``load_agent`` / ``evaluate_run`` of one task's recipe module (the interface the CLI calls),
+    bound to its ``Config``; ``common`` is the shared module whose functions they call (this one by default)."""
+    import sys
+
+    m = common if common is not None else sys.modules[__name__]
+
+    def train(cfg: AntConfig, resume: bool = False) -> Path:
+        """Train one agent; returns the run directory."""
+        return m.train(cfg, resume)
+
+    def load_agent(run_dir: Path, device="cpu") -> tuple[AntConfig, SimpleNamespace]:
+        return m.load_agent(config_cls, run_dir, device)
+
+    def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
+        return m.evaluate_run(config_cls, run_dir, episodes, seed)
+
+    return train, load_agent, evaluate_run

@@ -13,11 +13,15 @@ Run: ``hrlfd train ant_maze algo=rbrs demo=antmaze_demo.pt seed=0``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
-from types import SimpleNamespace
 
-from hrlfd.recipes import ant_common
-from hrlfd.recipes.ant_common import AntConfig, AntTrainer, make_agent, make_env, make_losses
+from hrlfd.recipes.ant_common import (
+    AntConfig,
+    AntTrainer,
+    make_agent,
+    make_env,
+    make_losses,
+    recipe_functions,
+)
 
 RECIPE = "ant_maze"
 
@@ -31,17 +35,7 @@ class Config(AntConfig):
     inner_dones: bool = False
 
 
-def train(cfg: Config, resume: bool = False) -> Path:
-    """Train one agent; returns the run directory (see :func:`hrlfd.recipes.ant_common.train`)."""
-    return ant_common.train(cfg, resume)
-
-
-def load_agent(run_dir: Path, device="cpu") -> tuple[Config, SimpleNamespace]:
-    return ant_common.load_agent(Config, run_dir, device)
-
-
-def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
-    return ant_common.evaluate_run(Config, run_dir, episodes, seed)
+train, load_agent, evaluate_run = recipe_functions(Config)
 
 
 __all__ = [

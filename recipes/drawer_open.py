@@ -12,11 +12,9 @@ Run: ``hrlfd train drawer_open algo=rbrs demo=drawer_open_q3.pt seed=0``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
-from types import SimpleNamespace
 
 from hrlfd.recipes import metaworld_common
-from hrlfd.recipes.ant_common import AntTrainer, make_agent, make_env, make_losses
+from hrlfd.recipes.ant_common import AntTrainer, make_agent, make_env, make_losses, recipe_functions
 from hrlfd.recipes.metaworld_common import MetaWorldConfig
 
 RECIPE = "drawer_open"
@@ -29,17 +27,7 @@ class Config(MetaWorldConfig):
     recipe: str = RECIPE
 
 
-def train(cfg: Config, resume: bool = False) -> Path:
-    """Train one agent; returns the run directory (see :func:`hrlfd.recipes.ant_common.train`)."""
-    return metaworld_common.train(cfg, resume)
-
-
-def load_agent(run_dir: Path, device="cpu") -> tuple[Config, SimpleNamespace]:
-    return metaworld_common.load_agent(Config, run_dir, device)
-
-
-def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
-    return metaworld_common.evaluate_run(Config, run_dir, episodes, seed)
+train, load_agent, evaluate_run = recipe_functions(Config, metaworld_common)
 
 
 __all__ = [
