@@ -25,10 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
-import resource
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -36,7 +32,6 @@ from types import SimpleNamespace
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
-from torch import nn
 from torchrl.collectors import Collector
 from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, TransformedEnv
@@ -44,16 +39,10 @@ from torchrl.modules import AdditiveGaussianModule
 
 from hrlfd.checkpoint import (
     checkpoint_path,
-    collector_state,
-    env_runtime_state,
-    load_checkpoint,
     load_collector_state,
-    load_env_runtime_state,
-    rng_state,
-    save_checkpoint,
     set_rng_state,
 )
-from hrlfd.config import apply_algo_preset, require
+from hrlfd.config import apply_algo_preset, require, require_ranges, require_run_keys
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.envs.ant_batch import AntGatherBatchEnv, AntMazeBatchEnv
 from hrlfd.envs.ant_gather import ANT_GATHER_ENV_ID, ANT_GATHER_OBS_DIM
@@ -69,18 +58,12 @@ from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.masking import MaskedObservation
 from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
-from hrlfd.numerics import NonFiniteError, check_grads, check_loss, check_params
-from hrlfd.run_logging import LOGGERS, RunLogger
+from hrlfd.numerics import check_grads, check_loss, check_params
+from hrlfd.run_logging import LOGGERS
 from hrlfd.runs import (
     DEVICES,
-    RunLock,
-    create_run_dir,
-    resolve_device,
-    run_info,
-    save_config,
-    seed_everything,
 )
-from hrlfd.training import Means, RunInterrupted, rss_mb, stop_on_signals, train_adjacency
+from hrlfd.training import ResumableTrainer, run_training, train_adjacency
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 
@@ -251,70 +234,75 @@ class AntConfig:
         require(self.recipe in tasks, f"unknown recipe {self.recipe!r}; expected one of {', '.join(tasks)}")
         require(self.frames > 0, f"frames must be > 0, got {self.frames}")
         require(self.k >= 1, f"k must be ≥ 1, got {self.k}")
-        for name in (
-            "eta_adjacency",
-            "eta_reachability",
-            "shaping",
-            "m",
-            "man_noise",
-            "ctrl_noise",
-            "man_policy_noise",
-            "ctrl_policy_noise",
-            "man_noise_clip",
-            "ctrl_noise_clip",
-            "man_weight_decay",
-            "ctrl_weight_decay",
-            "man_updates_per_frame",
-            "ctrl_updates_per_frame",
-            "man_rew_scale",
-            "ctrl_rew_scale",
-        ):
-            require(getattr(self, name) >= 0, f"{name} must be ≥ 0, got {getattr(self, name)}")
-        for name in (
-            "epsilon",
-            "subgoal_scale",
-            "sim_sigma_s",
-            "sim_sigma_g",
-            "sim_sigma_a",
-            "man_lr_actor",
-            "man_lr_critic",
-            "ctrl_lr_actor",
-            "ctrl_lr_critic",
-            "adj_lr",
-        ):
-            require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
-        for name in (
-            "num_envs",
-            "rollout_len",
-            "nthread",
-            "max_steps",
-            "man_batch",
-            "man_buffer",
-            "ctrl_batch",
-            "ctrl_buffer",
-            "adj_batch",
-            "adj_capacity",
-            "eval_every",
-            "eval_episodes",
-            "threads",
-            "hidden",
-        ):
-            require(getattr(self, name) >= 1, f"{name} must be ≥ 1, got {getattr(self, name)}")
-        for name in ("man_gamma", "ctrl_gamma", "man_tau", "ctrl_tau"):
-            require(0 <= getattr(self, name) <= 1, f"{name} must lie in [0, 1], got {getattr(self, name)}")
+        require_ranges(
+            self,
+            non_negative=(
+                "eta_adjacency",
+                "eta_reachability",
+                "shaping",
+                "m",
+                "man_noise",
+                "ctrl_noise",
+                "man_policy_noise",
+                "ctrl_policy_noise",
+                "man_noise_clip",
+                "ctrl_noise_clip",
+                "man_weight_decay",
+                "ctrl_weight_decay",
+                "man_updates_per_frame",
+                "ctrl_updates_per_frame",
+                "man_rew_scale",
+                "ctrl_rew_scale",
+            ),
+        )
+        require_ranges(
+            self,
+            positive=(
+                "epsilon",
+                "subgoal_scale",
+                "sim_sigma_s",
+                "sim_sigma_g",
+                "sim_sigma_a",
+                "man_lr_actor",
+                "man_lr_critic",
+                "ctrl_lr_actor",
+                "ctrl_lr_critic",
+                "adj_lr",
+            ),
+        )
+        require_ranges(
+            self,
+            at_least_one=(
+                "num_envs",
+                "rollout_len",
+                "nthread",
+                "max_steps",
+                "man_batch",
+                "man_buffer",
+                "ctrl_batch",
+                "ctrl_buffer",
+                "adj_batch",
+                "adj_capacity",
+                "eval_every",
+                "eval_episodes",
+                "threads",
+                "hidden",
+            ),
+        )
+        require_ranges(
+            self,
+            unit_interval=(
+                "man_gamma",
+                "ctrl_gamma",
+                "man_tau",
+                "ctrl_tau",
+            ),
+        )
         require(self.sim_subgoal_weight >= 0, "sim_subgoal_weight must be ≥ 0")
         require(self.man_candidates >= 0, f"man_candidates must be ≥ 0, got {self.man_candidates}")
         require(self.learning_starts >= 0, "learning_starts must be ≥ 0")
-        require(self.checkpoint_every >= 0, f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
         require(self.adj_retrain_frames >= 0 and self.adj_epochs >= 0, "adjacency schedule must be ≥ 0")
-        require(self.adj_margin_neg >= self.adj_margin_pos >= 0, "need 0 ≤ adj_margin_pos ≤ adj_margin_neg")
-        require(
-            self.logger in LOGGERS, f"unknown logger {self.logger!r}; expected one of {', '.join(LOGGERS)}"
-        )
-        require(
-            self.device in DEVICES or re.fullmatch(r"cuda:\d+", self.device) is not None,
-            f"unknown device {self.device!r}; expected auto, cpu, cuda or cuda:N",
-        )
+        require_run_keys(self, LOGGERS, DEVICES)
         if self.uses_demo:
             require(self.demo is not None, f"algo={self.algo} uses the demonstration: set demo=<path>")
 
@@ -580,7 +568,7 @@ def n_updates(frames_before: int, frames_after: int, start: int, rate: float) ->
 
 
 # ---------------------------------------------------------------------------------------------- the loop
-class AntTrainer:
+class AntTrainer(ResumableTrainer):
     """The training loop as an object whose whole state fits in a checkpoint (the Maze recipe's pattern).
 
     After every collector batch the loop may checkpoint (every ``checkpoint_every`` frames, on SIGINT/SIGTERM):
@@ -599,19 +587,7 @@ class AntTrainer:
         if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
             self.graph.add_trajectory(self.cells(demo.states))
         self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + self.task.eval_seed_offset, evaluate=True)
-        self.means = Means()
-        self.phase = "main"
-        self.frames = 0
-        self.next_eval = cfg.eval_every
-        self.next_checkpoint = cfg.checkpoint_every or math.inf
-        self.last_eval: dict[str, torch.Tensor] | None = None
-        self.wall_before = 0.0
-        self.checkpoint_info = {"checkpoint_mb": float("nan"), "checkpoint_s": float("nan")}
-        self.checkpoint_frames: int | None = None
-        self.stop_signal: str | None = None
-        self.t0 = time.perf_counter()
-        self.logger: RunLogger | None = None
-        self.bar = None
+        self._init_loop_state("main")
 
     def cells(self, states: torch.Tensor) -> torch.Tensor:
         """φ(s) / cell_size: the adjacency graph's coordinates (Ant: x, y as they are)."""
@@ -621,59 +597,6 @@ class AntTrainer:
     # ------------------------------------------------------------------ state
     def buffers(self) -> dict[str, TensorDictReplayBuffer]:
         return self.rbs
-
-    def modules(self) -> dict[str, nn.Module]:
-        return {
-            "manager_loss": self.losses.manager,
-            "controller_loss": self.losses.controller,
-            "adjacency_network": self.agent.anet,
-            "policy": self.agent.policy,
-        }
-
-    def wall_s(self) -> float:
-        return self.wall_before + time.perf_counter() - self.t0
-
-    def state_dict(self, collector) -> dict:
-        return {
-            "recipe": self.cfg.recipe,
-            "config": dataclasses.asdict(self.cfg),
-            "phase": self.phase,
-            "frames": self.frames,
-            "next_eval": self.next_eval,
-            "next_checkpoint": self.next_checkpoint,
-            "wall_s": self.wall_s(),
-            "modules": {k: m.state_dict() for k, m in self.modules().items()},
-            "optimizers": {k: o.state_dict() for k, o in self.opts.items()},
-            "graph": self.graph.state_dict(),
-            "means": self.means.state_dict(),
-            "last_eval": self.last_eval,
-            "eval_env": env_runtime_state(self.eval_env),
-            "collector": None if collector is None else {**collector_state(collector), "rng": rng_state()},
-            "rng": rng_state(),
-        }
-
-    def load_state_dict(self, state: dict) -> dict | None:
-        """Restore everything but the collector; returns the collector's state for :meth:`_collector`."""
-        for k, m in self.modules().items():
-            m.load_state_dict(state["modules"][k])
-        for k, o in self.opts.items():
-            o.load_state_dict(state["optimizers"][k])
-        self.graph.load_state_dict(state["graph"])
-        self.means.load_state_dict(state["means"])
-        self.phase, self.frames = state["phase"], state["frames"]
-        self.next_eval, self.next_checkpoint = state["next_eval"], state["next_checkpoint"]
-        self.wall_before, self.last_eval = state["wall_s"], state["last_eval"]
-        self.checkpoint_frames = state["frames"]
-        load_env_runtime_state(self.eval_env, state["eval_env"])
-        set_rng_state(state["rng"])
-        self.t0 = time.perf_counter()
-        return state["collector"]
-
-    def checkpoint(self, collector) -> None:
-        check_params(self.modules(), f"frame {self.frames} (checkpoint)")
-        size, secs = save_checkpoint(self.run_dir, self.state_dict(collector), self.buffers())
-        self.checkpoint_info = {"checkpoint_mb": size / 2**20, "checkpoint_s": secs}
-        self.checkpoint_frames = self.frames
 
     # ------------------------------------------------------------------ pieces
     def _collector(self, saved: dict | None):
@@ -703,34 +626,10 @@ class AntTrainer:
             **self.means.pop(),
         }
         self.logger.log(row)
-        self.logger.log_system(
-            {
-                "frames": self.frames,
-                "wall_s": wall,
-                "fps": self.frames / max(wall, 1e-9),
-                "rss_mb": rss_mb(),
-                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                **self.checkpoint_info,
-            }
-        )
+        self.log_system(wall)
         self.last_eval = {"paths": res.paths, "mask": res.mask}
         if self.bar is not None:
             self.bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{self.frames / wall:.0f}")
-
-    def _boundary(self, collector) -> None:
-        """After a batch: the periodic checkpoint, and the stop a signal asked for."""
-        if self.frames >= self.next_checkpoint:
-            self.checkpoint(collector)
-            while self.next_checkpoint <= self.frames:
-                self.next_checkpoint += self.cfg.checkpoint_every
-        if self.stop_signal is not None:
-            if self.checkpoint_frames != self.frames:
-                self.checkpoint(collector)
-            collector.shutdown()
-            raise RunInterrupted(
-                f"{self.stop_signal} at frame {self.frames}: checkpoint saved; "
-                f"continue with: hrlfd train --resume {self.run_dir}"
-            )
 
     def _batch(self, batch: TensorDict) -> None:
         cfg, losses, opts = self.cfg, self.losses, self.opts
@@ -777,24 +676,6 @@ class AntTrainer:
         )
         self.means.add({"loss_adjacency": check_loss("loss_adjacency", loss, f"{where} (ψ training)")})
 
-    def run(self, logger: RunLogger, state: dict | None = None) -> None:
-        self.logger = logger
-        saved = self.load_state_dict(state) if state is not None else None
-        self.bar = _progress(self.cfg, self.frames)
-        try:
-            self._run(saved)
-        except NonFiniteError as e:
-            where = (
-                f"the last good checkpoint is at frame {self.checkpoint_frames}: "
-                f"hrlfd train --resume {self.run_dir}"
-                if self.checkpoint_frames is not None
-                else "no checkpoint was written"
-            )
-            raise NonFiniteError(f"{e}; run stopped, {where}") from None
-        finally:
-            if self.bar is not None:
-                self.bar.close()
-
     def _run(self, saved: dict | None) -> None:
         from hrlfd.plots import plot_single_curve
 
@@ -811,30 +692,9 @@ class AntTrainer:
                 collector.shutdown()
             if self.last_eval is None or self.frames > self.next_eval - cfg.eval_every:
                 self.run_eval()
-            self.phase = "done"
-            self.checkpoint(None)
-            info = self.checkpoint_info
-            print(
-                f"checkpoint: {info['checkpoint_mb']:.2f} MB written in {info['checkpoint_s'] * 1000:.0f} ms",
-                file=sys.stderr,
-            )
+            self.final_checkpoint()
         torch.save(self.last_eval, self.run_dir / "eval_paths.pt")
         plot_single_curve(self.run_dir)
-
-
-def _progress(cfg: AntConfig, initial: int = 0):
-    if not cfg.progress:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(
-        total=cfg.frames,
-        initial=initial,
-        unit="frame",
-        unit_scale=True,
-        dynamic_ncols=True,
-        desc=f"{cfg.recipe}/{cfg.algo}",
-    )
 
 
 # ---------------------------------------------------------------------------------------------- entry points
@@ -850,45 +710,8 @@ def train(cfg: AntConfig, resume: bool = False) -> Path:
 
     ``resume=True`` continues the run in ``cfg.run_dir`` from its latest checkpoint; a finished run is left as is.
     """
-    from hrlfd.data.demo import save_demo
-
-    torch.set_num_threads(cfg.threads)
-    device = resolve_device(cfg.device)
-    if resume:
-        run_dir = Path(cfg.run_dir)
-        demo = _load_demo(cfg, run_dir / "demo.pt") if (run_dir / "demo.pt").is_file() else None
-    else:
-        demo = _load_demo(cfg, cfg.demo) if cfg.demo is not None and cfg.uses_demo else None
-        run_dir = create_run_dir(cfg.run_dir, cfg.recipe, cfg.algo, cfg.seed)
-        cfg.run_dir = str(run_dir)
-    with RunLock(run_dir):
-        info = run_info(run_dir)
-        if not resume:
-            save_config(run_dir, cfg)
-            if demo is not None:
-                save_demo(demo, run_dir / "demo.pt")
-        seed_everything(cfg.seed)
-        trainer = AntTrainer(cfg, run_dir, device, demo)
-        state = load_checkpoint(run_dir, trainer.buffers()) if resume else None
-        if state is not None and state["phase"] == "done" and (run_dir / "curve.png").is_file():
-            print(f"run already finished at frame {state['frames']}", file=sys.stderr)
-            return run_dir
-        logger = RunLogger(
-            run_dir,
-            cfg.logger,
-            project=cfg.project,
-            exp_name=run_dir.name,
-            config=dataclasses.asdict(cfg),
-            wandb_mode=cfg.wandb_mode,
-            wandb_id=info["wandb_id"],
-            resume_frames=None if state is None else state["frames"],
-        )
-        try:
-            with stop_on_signals(trainer):
-                trainer.run(logger, state)
-        finally:
-            logger.close()
-    return run_dir
+    demo_source = cfg.demo if cfg.uses_demo else None
+    return run_training(cfg, resume, AntTrainer, lambda path: _load_demo(cfg, path), demo_source)
 
 
 def load_agent(config_cls: type[AntConfig], run_dir: Path, device="cpu") -> tuple[AntConfig, SimpleNamespace]:
@@ -919,21 +742,14 @@ def evaluate_run(
     return out
 
 
-def recipe_functions(config_cls: type[AntConfig], common=None):
+def recipe_functions(config_cls: type[AntConfig]):
     """``train`` / ``load_agent`` / ``evaluate_run`` of one task's recipe module (the interface the CLI calls),
-    bound to its ``Config``; ``common`` is the shared module whose functions they call (this one by default)."""
-    import sys
+    bound to its ``Config``."""
 
-    m = common if common is not None else sys.modules[__name__]
+    def load_agent_(run_dir: Path, device="cpu") -> tuple[AntConfig, SimpleNamespace]:
+        return load_agent(config_cls, run_dir, device)
 
-    def train(cfg: AntConfig, resume: bool = False) -> Path:
-        """Train one agent; returns the run directory."""
-        return m.train(cfg, resume)
+    def evaluate_run_(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
+        return evaluate_run(config_cls, run_dir, episodes, seed)
 
-    def load_agent(run_dir: Path, device="cpu") -> tuple[AntConfig, SimpleNamespace]:
-        return m.load_agent(config_cls, run_dir, device)
-
-    def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
-        return m.evaluate_run(config_cls, run_dir, episodes, seed)
-
-    return train, load_agent, evaluate_run
+    return train, load_agent_, evaluate_run_

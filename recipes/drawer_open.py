@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hrlfd.recipes import metaworld_common
 from hrlfd.recipes.ant_common import AntTrainer, make_agent, make_env, make_losses, recipe_functions
 from hrlfd.recipes.metaworld_common import MetaWorldConfig
 
@@ -27,7 +26,7 @@ class Config(MetaWorldConfig):
     recipe: str = RECIPE
 
 
-train, load_agent, evaluate_run = recipe_functions(Config, metaworld_common)
+train, load_agent, evaluate_run = recipe_functions(Config)
 
 
 __all__ = [

@@ -13,11 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
-import re
-import resource
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -33,16 +28,10 @@ from torchrl.modules import ProbabilisticActor, ValueOperator
 
 from hrlfd.checkpoint import (
     checkpoint_path,
-    collector_state,
-    env_runtime_state,
-    load_checkpoint,
     load_collector_state,
-    load_env_runtime_state,
-    rng_state,
-    save_checkpoint,
     set_rng_state,
 )
-from hrlfd.config import apply_algo_preset, require
+from hrlfd.config import apply_algo_preset, require, require_ranges, require_run_keys
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, all_pairs_adjacent, free_cells
 from hrlfd.errors import HrlfdError
@@ -53,18 +42,12 @@ from hrlfd.losses.manager import ManagerLoss
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
-from hrlfd.numerics import NonFiniteError, check_grads, check_loss, check_params
-from hrlfd.run_logging import LOGGERS, RunLogger
+from hrlfd.numerics import check_grads, check_loss, check_params
+from hrlfd.run_logging import LOGGERS
 from hrlfd.runs import (
     DEVICES,
-    RunLock,
-    create_run_dir,
-    resolve_device,
-    run_info,
-    save_config,
-    seed_everything,
 )
-from hrlfd.training import Means, RunInterrupted, rss_mb, stop_on_signals, train_adjacency
+from hrlfd.training import ResumableTrainer, run_training, train_adjacency
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 RECIPE = "maze"
@@ -152,48 +135,60 @@ class Config:
         apply_algo_preset(self)
         require(self.frames > 0, f"frames must be > 0, got {self.frames}")
         require(self.k >= 1, f"k must be ≥ 1, got {self.k}")
-        for name in ("eta_adjacency", "eta_reachability", "shaping", "m", "man_noise", "ctrl_entropy"):
-            require(getattr(self, name) >= 0, f"{name} must be ≥ 0, got {getattr(self, name)}")
-        for name in (
-            "epsilon",
-            "sim_sigma_s",
-            "sim_sigma_g",
-            "man_lr_actor",
-            "man_lr_critic",
-            "ctrl_lr",
-            "adj_lr",
-        ):
-            require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
-        for name in (
-            "num_envs",
-            "rollout_len",
-            "man_batch",
-            "man_buffer",
-            "adj_batch",
-            "eval_every",
-            "eval_episodes",
-            "max_steps",
-            "threads",
-            "man_actor_delay",
-        ):
-            require(getattr(self, name) >= 1, f"{name} must be ≥ 1, got {getattr(self, name)}")
-        for name in ("man_gamma", "ctrl_gamma", "man_tau", "ctrl_gae_lambda"):
-            require(0 <= getattr(self, name) <= 1, f"{name} must lie in [0, 1], got {getattr(self, name)}")
+        require_ranges(
+            self,
+            non_negative=(
+                "eta_adjacency",
+                "eta_reachability",
+                "shaping",
+                "m",
+                "man_noise",
+                "ctrl_entropy",
+            ),
+        )
+        require_ranges(
+            self,
+            positive=(
+                "epsilon",
+                "sim_sigma_s",
+                "sim_sigma_g",
+                "man_lr_actor",
+                "man_lr_critic",
+                "ctrl_lr",
+                "adj_lr",
+            ),
+        )
+        require_ranges(
+            self,
+            at_least_one=(
+                "num_envs",
+                "rollout_len",
+                "man_batch",
+                "man_buffer",
+                "adj_batch",
+                "eval_every",
+                "eval_episodes",
+                "max_steps",
+                "threads",
+                "man_actor_delay",
+            ),
+        )
+        require_ranges(
+            self,
+            unit_interval=(
+                "man_gamma",
+                "ctrl_gamma",
+                "man_tau",
+                "ctrl_gae_lambda",
+            ),
+        )
         require(self.num_workers >= 0, f"num_workers must be ≥ 0, got {self.num_workers}")
-        require(self.checkpoint_every >= 0, f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
         require(
             self.adj_init_frames >= 0 and self.adj_retrain_frames >= 0, "adjacency frame counts must be ≥ 0"
         )
         require(self.warmup_transitions >= 0, "warmup_transitions must be ≥ 0")
         require(self.warmup_transitions <= self.man_buffer, "warmup_transitions cannot exceed man_buffer")
-        require(self.adj_margin_neg >= self.adj_margin_pos >= 0, "need 0 ≤ adj_margin_pos ≤ adj_margin_neg")
-        require(
-            self.logger in LOGGERS, f"unknown logger {self.logger!r}; expected one of {', '.join(LOGGERS)}"
-        )
-        require(
-            self.device in DEVICES or re.fullmatch(r"cuda:\d+", self.device) is not None,
-            f"unknown device {self.device!r}; expected auto, cpu, cuda or cuda:N",
-        )
+        require_run_keys(self, LOGGERS, DEVICES)
         if self.uses_demo:
             require(
                 self.demo is not None, f"algo={self.algo} uses the demonstration: set demo=<name or path>"
@@ -445,51 +440,15 @@ def controller_update(losses, opts, batch: TensorDict, where: str) -> dict[str, 
 def train(cfg: Config, resume: bool = False) -> Path:
     """Train one agent; returns the run directory (config, metrics.csv, checkpoint, W&B run, curve.png).
 
-    ``resume=True`` continues the run in ``cfg.run_dir`` from its latest checkpoint (from scratch if it was
-    killed before the first one); a finished run is left as it is.
+    ``resume=True`` continues the run in ``cfg.run_dir`` from its latest checkpoint (see
+    :func:`hrlfd.training.run_training`).
     """
-    from hrlfd.data.demo import load_demo, save_demo
+    from hrlfd.data.demo import load_demo
 
-    torch.set_num_threads(cfg.threads)
-    device = resolve_device(cfg.device)
-    if resume:
-        run_dir = Path(cfg.run_dir)
-        demo = load_demo(run_dir / "demo.pt", env_id=MAZE_ENV_ID) if (run_dir / "demo.pt").is_file() else None
-    else:
-        demo = load_demo(cfg.demo, env_id=MAZE_ENV_ID) if cfg.demo is not None else None
-        run_dir = create_run_dir(cfg.run_dir, RECIPE, cfg.algo, cfg.seed)
-        cfg.run_dir = str(run_dir)
-    with RunLock(run_dir):
-        info = run_info(run_dir)
-        if not resume:
-            save_config(run_dir, cfg)
-            if demo is not None:
-                save_demo(demo, run_dir / "demo.pt")
-        seed_everything(cfg.seed)
-        trainer = MazeTrainer(cfg, run_dir, device, demo)
-        state = load_checkpoint(run_dir, trainer.buffers()) if resume else None  # CPU: RNG states stay CPU
-        if state is not None and state["phase"] == "done" and (run_dir / "curve.png").is_file():
-            print(f"run already finished at frame {state['frames']}", file=sys.stderr)
-            return run_dir
-        logger = RunLogger(
-            run_dir,
-            cfg.logger,
-            project=cfg.project,
-            exp_name=run_dir.name,
-            config=dataclasses.asdict(cfg),
-            wandb_mode=cfg.wandb_mode,
-            wandb_id=info["wandb_id"],
-            resume_frames=None if state is None else state["frames"],
-        )
-        try:
-            with stop_on_signals(trainer):
-                trainer.run(logger, state)
-        finally:
-            logger.close()
-    return run_dir
+    return run_training(cfg, resume, MazeTrainer, lambda path: load_demo(path, env_id=MAZE_ENV_ID), cfg.demo)
 
 
-class MazeTrainer:
+class MazeTrainer(ResumableTrainer):
     """The training loop as an object whose whole state fits in a checkpoint.
 
     Phases: ``pretrain`` (adjacency exploration, uniform subgoals, random starts; then ψ is trained),
@@ -512,82 +471,20 @@ class MazeTrainer:
         if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
             self.graph.add_trajectory(demo.states[:, :2])
         self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
-        self.means = Means()
-        self.phase = "pretrain"
-        self.frames, self.phase_start = 0, 0
-        self.next_eval, self.n_man_updates = cfg.eval_every, 0
-        self.next_checkpoint = cfg.checkpoint_every or math.inf
+        self._init_loop_state("pretrain")
+        self.phase_start, self.n_man_updates = 0, 0
         self.visits: list[tuple[float, torch.Tensor]] = []
-        self.last_eval: dict[str, torch.Tensor] | None = None
-        self.wall_before = 0.0  # wall time of the earlier lives of a resumed run
-        self.checkpoint_info = {"checkpoint_mb": float("nan"), "checkpoint_s": float("nan")}
-        self.checkpoint_frames: int | None = None
-        self.stop_signal: str | None = None
-        self.t0 = time.perf_counter()
-        self.logger: RunLogger | None = None
-        self.bar = None
 
     # ------------------------------------------------------------------ state
     def buffers(self) -> dict[str, TensorDictReplayBuffer]:
         return {"hl_buffer": self.hl_rb}
 
-    def modules(self) -> dict[str, nn.Module]:
-        return {
-            "manager_loss": self.losses.manager,
-            "controller_loss": self.losses.controller,
-            "adjacency_network": self.agent.anet,
-            "policy": self.agent.policy,
-        }
+    def extra_state(self) -> dict:
+        return {"phase_start": self.phase_start, "n_man_updates": self.n_man_updates, "visits": self.visits}
 
-    def wall_s(self) -> float:
-        return self.wall_before + time.perf_counter() - self.t0
-
-    def state_dict(self, collector) -> dict:
-        return {
-            "recipe": RECIPE,
-            "config": dataclasses.asdict(self.cfg),
-            "phase": self.phase,
-            "frames": self.frames,
-            "phase_start": self.phase_start,
-            "next_eval": self.next_eval,
-            "next_checkpoint": self.next_checkpoint,
-            "n_man_updates": self.n_man_updates,
-            "wall_s": self.wall_s(),
-            "modules": {k: m.state_dict() for k, m in self.modules().items()},
-            "optimizers": {k: o.state_dict() for k, o in self.opts.items()},
-            "graph": self.graph.state_dict(),
-            "means": self.means.state_dict(),
-            "visits": self.visits,
-            "last_eval": self.last_eval,
-            "eval_env": env_runtime_state(self.eval_env),
-            "collector": None if collector is None else {**collector_state(collector), "rng": rng_state()},
-            "rng": rng_state(),
-        }
-
-    def load_state_dict(self, state: dict) -> dict | None:
-        """Restore everything but the collector; returns the collector's state for :meth:`_collector`."""
-        for k, m in self.modules().items():
-            m.load_state_dict(state["modules"][k])
-        for k, o in self.opts.items():
-            o.load_state_dict(state["optimizers"][k])
-        self.graph.load_state_dict(state["graph"])
-        self.means.load_state_dict(state["means"])
-        self.phase, self.frames, self.phase_start = state["phase"], state["frames"], state["phase_start"]
-        self.next_eval, self.next_checkpoint = state["next_eval"], state["next_checkpoint"]
-        self.n_man_updates, self.wall_before = state["n_man_updates"], state["wall_s"]
-        self.visits, self.last_eval = state["visits"], state["last_eval"]
-        self.checkpoint_frames = state["frames"]
-        load_env_runtime_state(self.eval_env, state["eval_env"])
-        set_rng_state(state["rng"])
-        self.t0 = time.perf_counter()
-        return state["collector"]
-
-    def checkpoint(self, collector) -> None:
-        where = f"frame {self.frames} (checkpoint)"
-        check_params(self.modules(), where)
-        size, secs = save_checkpoint(self.run_dir, self.state_dict(collector), self.buffers())
-        self.checkpoint_info = {"checkpoint_mb": size / 2**20, "checkpoint_s": secs}
-        self.checkpoint_frames = self.frames
+    def load_extra_state(self, state: dict) -> None:
+        self.phase_start, self.n_man_updates = state["phase_start"], state["n_man_updates"]
+        self.visits = state["visits"]
 
     # ------------------------------------------------------------------ pieces
     def _collector(self, pretrain: bool, total: int, seed: int, saved: dict | None):
@@ -623,16 +520,7 @@ class MazeTrainer:
             **self.means.pop(),
         }
         self.logger.log(row)
-        self.logger.log_system(
-            {
-                "frames": self.frames,
-                "wall_s": wall,
-                "fps": self.frames / max(wall, 1e-9),
-                "rss_mb": rss_mb(),
-                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                **self.checkpoint_info,
-            }
-        )
+        self.log_system(wall)
         counts = torch.zeros(MAZE_SHAPE)
         cells = res.paths[res.mask].round().long()
         counts.index_put_((cells[:, 0], cells[:, 1]), torch.ones(len(cells)), accumulate=True)
@@ -640,21 +528,6 @@ class MazeTrainer:
         self.last_eval = {"paths": res.paths, "mask": res.mask}
         if self.bar is not None:
             self.bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{row['frames'] / wall:.0f}")
-
-    def _boundary(self, collector) -> None:
-        """After a batch: the periodic checkpoint, and the stop a signal asked for."""
-        if self.frames >= self.next_checkpoint:
-            self.checkpoint(collector)
-            while self.next_checkpoint <= self.frames:
-                self.next_checkpoint += self.cfg.checkpoint_every
-        if self.stop_signal is not None:
-            if self.checkpoint_frames != self.frames:
-                self.checkpoint(collector)
-            collector.shutdown()
-            raise RunInterrupted(
-                f"{self.stop_signal} at frame {self.frames}: checkpoint saved; "
-                f"continue with: hrlfd train --resume {self.run_dir}"
-            )
 
     def _pretrain_batch(self, batch: TensorDict) -> None:
         batch = flat_batches(batch)
@@ -708,25 +581,6 @@ class MazeTrainer:
         )
 
     # ------------------------------------------------------------------ the loop
-    def run(self, logger: RunLogger, state: dict | None = None) -> None:
-        cfg = self.cfg
-        self.logger = logger
-        saved = self.load_state_dict(state) if state is not None else None
-        self.bar = _progress(cfg, self.frames)
-        try:
-            self._run(saved)
-        except NonFiniteError as e:
-            where = (
-                f"the last good checkpoint is at frame {self.checkpoint_frames}: "
-                f"hrlfd train --resume {self.run_dir}"
-                if self.checkpoint_frames is not None
-                else "no checkpoint was written"
-            )
-            raise NonFiniteError(f"{e}; run stopped, {where}") from None
-        finally:
-            if self.bar is not None:
-                self.bar.close()
-
     def _run(self, saved: dict | None) -> None:
         from hrlfd.plots import plot_single_curve
 
@@ -759,13 +613,7 @@ class MazeTrainer:
                 collector.shutdown()
             if self.last_eval is None or self.frames > self.next_eval - cfg.eval_every:
                 self.run_eval()
-            self.phase = "done"
-            self.checkpoint(None)
-            info = self.checkpoint_info
-            print(
-                f"checkpoint: {info['checkpoint_mb']:.2f} MB written in {info['checkpoint_s'] * 1000:.0f} ms",
-                file=sys.stderr,
-            )
+            self.final_checkpoint()
 
         # artefacts
         marks = [0.0, 0.5, 1.0]
@@ -776,15 +624,7 @@ class MazeTrainer:
 
     def _boundary_at_phase_change(self) -> None:
         """Between the phases nothing is in flight: a checkpoint here resumes straight into ``main``."""
-        if self.frames >= self.next_checkpoint or self.stop_signal is not None:
-            self.checkpoint(None)
-            while self.next_checkpoint <= self.frames:
-                self.next_checkpoint += self.cfg.checkpoint_every
-        if self.stop_signal is not None:
-            raise RunInterrupted(
-                f"{self.stop_signal} at frame {self.frames}: checkpoint saved; "
-                f"continue with: hrlfd train --resume {self.run_dir}"
-            )
+        self._boundary(None)
 
 
 def load_agent(run_dir: Path, device="cpu") -> tuple[Config, SimpleNamespace]:
@@ -812,21 +652,6 @@ def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> 
         "eval_steps": res.steps,
         "eval_success_steps": res.success_steps,
     }
-
-
-def _progress(cfg: Config, initial: int = 0):
-    if not cfg.progress:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(
-        total=cfg.frames,
-        initial=initial,
-        unit="frame",
-        unit_scale=True,
-        dynamic_ncols=True,
-        desc=f"maze/{cfg.algo}",
-    )
 
 
 def _advance(bar, n: int) -> None:

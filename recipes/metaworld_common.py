@@ -27,10 +27,7 @@ Keys left as None take the protocol's value (:data:`PROTOCOLS`); explicit values
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
-from types import SimpleNamespace
 
-from hrlfd.recipes import ant_common
 from hrlfd.recipes.ant_common import AntConfig, AntTask
 
 from hrlfd.config import require
@@ -174,22 +171,3 @@ class MetaWorldConfig(AntConfig):
             if getattr(self, key) is None and self.subgoal_scale is not None:
                 setattr(self, key, ratio * self.subgoal_scale)
         super().validate()
-
-
-# ---------------------------------------------------------------------------------------------- entry points
-def train(cfg: MetaWorldConfig, resume: bool = False) -> Path:
-    """Train one agent; returns the run directory (see :func:`hrlfd.recipes.ant_common.train`)."""
-    return ant_common.train(cfg, resume)
-
-
-def load_agent(
-    config_cls: type[MetaWorldConfig], run_dir: Path, device="cpu"
-) -> tuple[MetaWorldConfig, SimpleNamespace]:
-    return ant_common.load_agent(config_cls, run_dir, device)
-
-
-def evaluate_run(
-    config_cls: type[MetaWorldConfig], run_dir: Path, episodes: int = 50, seed: int | None = None
-) -> dict[str, float]:
-    """Success rate over ``episodes`` held-out variations (default: those of the run's own evaluation)."""
-    return ant_common.evaluate_run(config_cls, run_dir, episodes, seed)

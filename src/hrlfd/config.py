@@ -70,3 +70,34 @@ def apply_algo_preset(cfg: Any) -> None:
 def require(cond: bool, message: str) -> None:
     if not cond:
         raise HrlfdError(message)
+
+
+_RANGES = {
+    "non_negative": (lambda v: v >= 0, "must be ≥ 0"),
+    "positive": (lambda v: v > 0, "must be > 0"),
+    "at_least_one": (lambda v: v >= 1, "must be ≥ 1"),
+    "unit_interval": (lambda v: 0 <= v <= 1, "must lie in [0, 1]"),
+}
+
+
+def require_ranges(cfg: Any, **groups: tuple[str, ...]) -> None:
+    """``require_ranges(cfg, positive=("lr",), non_negative=(...), at_least_one=(...), unit_interval=(...))``:
+    each named key must lie in its group's range; the first that does not is a one-line error."""
+    for group, names in groups.items():
+        ok, what = _RANGES[group]
+        for name in names:
+            value = getattr(cfg, name)
+            require(ok(value), f"{name} {what}, got {value}")
+
+
+def require_run_keys(cfg: Any, loggers: tuple[str, ...], devices: tuple[str, ...]) -> None:
+    """The keys every recipe shares: logger, device (auto|cpu|cuda|cuda:N), checkpoint_every, ψ margins."""
+    import re
+
+    require(cfg.checkpoint_every >= 0, f"checkpoint_every must be ≥ 0, got {cfg.checkpoint_every}")
+    require(cfg.adj_margin_neg >= cfg.adj_margin_pos >= 0, "need 0 ≤ adj_margin_pos ≤ adj_margin_neg")
+    require(cfg.logger in loggers, f"unknown logger {cfg.logger!r}; expected one of {', '.join(loggers)}")
+    require(
+        cfg.device in devices or re.fullmatch(r"cuda:\d+", cfg.device) is not None,
+        f"unknown device {cfg.device!r}; expected auto, cpu, cuda or cuda:N",
+    )
