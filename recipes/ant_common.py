@@ -63,7 +63,7 @@ from hrlfd.run_logging import LOGGERS
 from hrlfd.runs import (
     DEVICES,
 )
-from hrlfd.training import ResumableTrainer, run_training, train_adjacency
+from hrlfd.training import ResumableTrainer, adam, run_training, train_adjacency
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 
@@ -426,15 +426,13 @@ def make_optimizers(cfg: AntConfig, losses: SimpleNamespace) -> dict[str, torch.
     """Adam everywhere; weight decay 1e-4 on both levels' critics only (HRAC)."""
     man, ctrl = losses.manager, losses.controller
     return {
-        "man_actor": torch.optim.Adam(man.actor_parameters(), lr=cfg.man_lr_actor),
-        "man_critic": torch.optim.Adam(
-            man.critic_parameters(), lr=cfg.man_lr_critic, weight_decay=cfg.man_weight_decay
-        ),
-        "ctrl_actor": torch.optim.Adam(ctrl.actor_parameters(), lr=cfg.ctrl_lr_actor),
-        "ctrl_critic": torch.optim.Adam(
+        "man_actor": adam(man.actor_parameters(), lr=cfg.man_lr_actor),
+        "man_critic": adam(man.critic_parameters(), lr=cfg.man_lr_critic, weight_decay=cfg.man_weight_decay),
+        "ctrl_actor": adam(ctrl.actor_parameters(), lr=cfg.ctrl_lr_actor),
+        "ctrl_critic": adam(
             ctrl.critic_parameters(), lr=cfg.ctrl_lr_critic, weight_decay=cfg.ctrl_weight_decay
         ),
-        "adjacency": torch.optim.Adam(losses.adjacency.parameters(), lr=cfg.adj_lr),
+        "adjacency": adam(losses.adjacency.parameters(), lr=cfg.adj_lr),
     }
 
 

@@ -47,7 +47,7 @@ from hrlfd.run_logging import LOGGERS
 from hrlfd.runs import (
     DEVICES,
 )
-from hrlfd.training import ResumableTrainer, run_training, train_adjacency
+from hrlfd.training import ResumableTrainer, adam, run_training, train_adjacency
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 RECIPE = "maze"
@@ -320,10 +320,10 @@ def make_losses(cfg: Config, agent: SimpleNamespace, demo, device) -> SimpleName
 def make_optimizers(cfg: Config, losses: SimpleNamespace) -> dict[str, torch.optim.Optimizer]:
     man = losses.manager
     return {
-        "man_actor": torch.optim.Adam(man.actor_parameters(), lr=cfg.man_lr_actor),
-        "man_critic": torch.optim.Adam(man.critic_parameters(), lr=cfg.man_lr_critic),
-        "controller": torch.optim.Adam(losses.controller.parameters(), lr=cfg.ctrl_lr),
-        "adjacency": torch.optim.Adam(losses.adjacency.parameters(), lr=cfg.adj_lr),
+        "man_actor": adam(man.actor_parameters(), lr=cfg.man_lr_actor),
+        "man_critic": adam(man.critic_parameters(), lr=cfg.man_lr_critic),
+        "controller": adam(losses.controller.parameters(), lr=cfg.ctrl_lr),
+        "adjacency": adam(losses.adjacency.parameters(), lr=cfg.adj_lr),
     }
 
 
