@@ -49,7 +49,7 @@ from hrlfd.envs.ant_gather import ANT_GATHER_ENV_ID, ANT_GATHER_OBS_DIM
 from hrlfd.envs.ant_maze import ANT_MAZE_ENV_ID, ANT_MAZE_OBS_DIM
 from hrlfd.envs.ant_model import CTRL_LIMIT, N_ACTUATORS
 from hrlfd.errors import HrlfdError
-from hrlfd.evaluate import evaluate
+from hrlfd.evaluate import evaluate, rollout_episodes
 from hrlfd.losses.adjacency import AdjacencyLoss
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
 from hrlfd.losses.manager import ManagerLoss
@@ -740,8 +740,20 @@ def evaluate_run(
     return out
 
 
+def rollout_run(config_cls: type[AntConfig], run_dir: Path, episodes: int = 50, seed: int | None = None):
+    """``episodes`` evaluation episodes of a run's checkpoint, whole (for ``hrlfd demo extract``)."""
+    from hrlfd.data.extract import RolloutInfo
+
+    cfg, agent = load_agent(config_cls, run_dir)
+    task = cfg.task
+    task.register_validators()  # the extracted demo is validated like every other
+    env = make_env(cfg, episodes, (cfg.seed + task.eval_seed_offset) if seed is None else seed, evaluate=True)
+    td = rollout_episodes(env, agent.eval_policy, cfg.eval_steps)
+    return td, RolloutInfo(task.env_id, "relative", has_success=task.has_success, source=str(run_dir))
+
+
 def recipe_functions(config_cls: type[AntConfig]):
-    """``train`` / ``load_agent`` / ``evaluate_run`` of one task's recipe module (the interface the CLI calls),
+    """``train`` / ``load_agent`` / ``evaluate_run`` / ``rollout_run`` of one task's recipe module (the interface the CLI calls),
     bound to its ``Config``."""
 
     def load_agent_(run_dir: Path, device="cpu") -> tuple[AntConfig, SimpleNamespace]:
@@ -750,4 +762,7 @@ def recipe_functions(config_cls: type[AntConfig]):
     def evaluate_run_(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
         return evaluate_run(config_cls, run_dir, episodes, seed)
 
-    return train, load_agent_, evaluate_run_
+    def rollout_run_(run_dir: Path, episodes: int = 50, seed: int | None = None):
+        return rollout_run(config_cls, run_dir, episodes, seed)
+
+    return train, load_agent_, evaluate_run_, rollout_run_

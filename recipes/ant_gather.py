@@ -34,7 +34,7 @@ class Config(AntConfig):
     inner_dones: bool = True
 
 
-train, load_agent, evaluate_run = recipe_functions(Config)
+train, load_agent, evaluate_run, rollout_run = recipe_functions(Config)
 
 
 __all__ = [
@@ -46,5 +46,6 @@ __all__ = [
     "make_agent",
     "make_env",
     "make_losses",
+    "rollout_run",
     "train",
 ]

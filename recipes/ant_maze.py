@@ -35,7 +35,7 @@ class Config(AntConfig):
     inner_dones: bool = False
 
 
-train, load_agent, evaluate_run = recipe_functions(Config)
+train, load_agent, evaluate_run, rollout_run = recipe_functions(Config)
 
 
 __all__ = [
@@ -47,5 +47,6 @@ __all__ = [
     "make_agent",
     "make_env",
     "make_losses",
+    "rollout_run",
     "train",
 ]

@@ -26,7 +26,7 @@ class Config(MetaWorldConfig):
     recipe: str = RECIPE
 
 
-train, load_agent, evaluate_run = recipe_functions(Config)
+train, load_agent, evaluate_run, rollout_run = recipe_functions(Config)
 
 
 __all__ = [
@@ -38,5 +38,6 @@ __all__ = [
     "make_agent",
     "make_env",
     "make_losses",
+    "rollout_run",
     "train",
 ]

@@ -35,7 +35,7 @@ from hrlfd.config import apply_algo_preset, require, require_ranges, require_run
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, all_pairs_adjacent, free_cells
 from hrlfd.errors import HrlfdError
-from hrlfd.evaluate import evaluate
+from hrlfd.evaluate import evaluate, rollout_episodes
 from hrlfd.losses.adjacency import AdjacencyLoss, embedding_distance
 from hrlfd.losses.controller import ControllerA2CLoss
 from hrlfd.losses.manager import ManagerLoss
@@ -654,6 +654,16 @@ def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> 
     }
 
 
+def rollout_run(run_dir: Path, episodes: int = 50, seed: int | None = None):
+    """``episodes`` evaluation episodes of a run's checkpoint, whole (for ``hrlfd demo extract``)."""
+    from hrlfd.data.extract import RolloutInfo
+
+    cfg, agent = load_agent(run_dir)
+    env = make_env(cfg, episodes, (cfg.seed + 100) if seed is None else seed)
+    td = rollout_episodes(env, agent.eval_policy, cfg.max_steps)
+    return td, RolloutInfo(MAZE_ENV_ID, "absolute", has_success=True, source=str(run_dir))
+
+
 def _advance(bar, n: int) -> None:
     if bar is not None:
         bar.update(n)
@@ -668,5 +678,6 @@ __all__ = [
     "make_agent",
     "make_env",
     "make_losses",
+    "rollout_run",
     "train",
 ]

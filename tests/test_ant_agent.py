@@ -16,6 +16,7 @@ from hrlfd.config import parse_config
 from hrlfd.data.ant_demos import demo_from_trajectory, hindsight_subgoals, register_ant_validators
 from hrlfd.data.demo import ENV_VALIDATORS, load_demo, save_demo
 from hrlfd.envs.ant_batch import AntGatherBatchEnv, AntMazeBatchEnv
+from hrlfd.envs.ant_gather import ANT_GATHER_ENV_ID
 from hrlfd.envs.ant_maze import ANT_MAZE_ENV_ID
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
 from hrlfd.losses.td3 import GoalTD3Loss
@@ -391,6 +392,11 @@ def test_ant_gather_smoke_through_the_cli(tmp_path, capsys, monkeypatch):
     assert cfg.inner_dones and cfg.man_rew_scale == 1.0 and agent.manager.in_keys == ["observation"]
     assert cli.main(["eval", str(run_dir), "--episodes", "2"]) == 0
     assert "eval_reward:" in capsys.readouterr().out
+    # Gather has no goal: extraction takes the episode of median return, recorded whole
+    assert cli.main(["demo", "extract", str(run_dir), "episodes=2", "pick=best"]) == 0
+    demo = load_demo(run_dir / "demo_best.pt", env_id=ANT_GATHER_ENV_ID)
+    assert demo.states.shape == (60, 50) and demo.actions.shape == (60, 8)  # max_steps=60, no early end
+    assert demo.subgoal_kind == "relative" and demo.metadata["success_rate"] is None
 
 
 def test_ant_maze_resume_equals_uninterrupted(tmp_path, monkeypatch, maze_demo):

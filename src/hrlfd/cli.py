@@ -146,6 +146,34 @@ def cmd_demo(args: argparse.Namespace) -> int:
         demos.save_demo(demo, args.out)
         print(demos.summarize_demo(demo))
         print(f"demo: {args.out}")
+    elif args.demo_cmd == "extract":
+        from hrlfd.data.extract import PICKS, demo_from_rollout
+        from hrlfd.runs import load_config
+
+        kv = _kv(args.options)
+        unknown = set(kv) - {"pick", "episodes", "seed", "out"}
+        if unknown:
+            raise HrlfdError(
+                f"unknown extract option(s) {', '.join(sorted(unknown))}; expected pick, episodes, seed, out"
+            )
+        pick = kv.get("pick", "median")
+        if pick not in PICKS:
+            raise HrlfdError(f"unknown pick {pick!r}; expected one of {', '.join(PICKS)}")
+        try:
+            episodes = int(kv.get("episodes", "50"))
+            seed = int(kv["seed"]) if "seed" in kv else None
+        except ValueError:
+            raise HrlfdError("episodes and seed must be integers") from None
+        if episodes < 1:
+            raise HrlfdError(f"episodes must be ≥ 1, got {episodes}")
+        run_dir = Path(args.run_dir)
+        module = recipe_module(load_config(run_dir).get("recipe", ""))
+        rollout, info = module.rollout_run(run_dir, episodes=episodes, seed=seed)
+        demo = demo_from_rollout(rollout, info, pick)
+        out = Path(kv.get("out", str(run_dir / f"demo_{pick}.pt")))
+        demos.save_demo(demo, out)
+        print(demos.summarize_demo(demo))
+        print(f"demo: {out}")
     elif args.demo_cmd == "show":
         from hrlfd.data.ant_demos import register_ant_validators
         from hrlfd.data.metaworld_demos import register_metaworld_validators
@@ -195,6 +223,13 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--actions", default=None, help="required for the Maze; optional for the Ant tasks")
     im.add_argument("--subgoals", required=True)
     im.add_argument("--out", required=True)
+    ex = dsub.add_parser(
+        "extract",
+        help="a successful episode of a run's agent as a demo: "
+        "hrlfd demo extract RUN_DIR [pick=best|median|worst] [episodes=50] [seed=S] [out=PATH]",
+    )
+    ex.add_argument("run_dir")
+    ex.add_argument("options", nargs="*")
     sh = dsub.add_parser("show", help="summary (and picture) of a demo")
     sh.add_argument("demo")
     sh.add_argument("--png", default=None)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
@@ -24,6 +25,22 @@ class EvalResult:
 
 
 @torch.no_grad()
+def rollout_episodes(
+    env: EnvBase, policy, max_steps: int, exploration: ExplorationType = ExplorationType.RANDOM
+) -> TensorDictBase:
+    """``max_steps`` steps of ``policy`` on the batched ``env``, on the CPU: a TensorDict [N, T]."""
+    with set_exploration_type(exploration):
+        td = env.rollout(max_steps, policy, break_when_any_done=False, auto_cast_to_device=True)
+    return td.to("cpu")
+
+
+def first_episode_mask(td: TensorDictBase) -> torch.Tensor:
+    """[N, T] mask of each sub-env's first episode: the steps up to and including its first done."""
+    done = td["next", "done"].squeeze(-1).int()
+    return (torch.cumsum(done, -1) - done) == 0
+
+
+@torch.no_grad()
 def evaluate(
     env: EnvBase,
     policy,
@@ -33,12 +50,8 @@ def evaluate(
     exploration: ExplorationType = ExplorationType.RANDOM,
 ) -> EvalResult:
     """Roll ``policy`` for ``max_steps`` on the batched ``env`` (one episode per sub-env)."""
-    with set_exploration_type(exploration):
-        td = env.rollout(max_steps, policy, break_when_any_done=False, auto_cast_to_device=True)
-    td = td.to("cpu")
-    done = td["next", "done"].squeeze(-1)  # [N, T]
-    before = torch.cumsum(done.int(), -1) - done.int()
-    mask = before == 0  # steps up to and including the first done
+    td = rollout_episodes(env, policy, max_steps, exploration)
+    mask = first_episode_mask(td)
     reward = (td["next", "reward"].squeeze(-1) * mask).sum(-1)
     success = (td["next", "terminated"].squeeze(-1) & mask).any(-1)
     steps = mask.sum(-1).float()
