@@ -23,7 +23,7 @@ RECIPES: dict[str, str] = {
     "door_open": "hrlfd.recipes.door_open",
     "drawer_open": "hrlfd.recipes.drawer_open",
 }
-DEMO_TASKS = ("maze", "door_open", "drawer_open")  # demo make
+DEMO_TASKS = ("maze", "ant_maze", "door_open", "drawer_open")  # demo make
 IMPORT_TASKS = ("maze", "ant_maze", "ant_gather")  # demo import (the authors' NumPy files)
 
 
@@ -120,6 +120,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 from hrlfd.data.maze_demos import make_maze_demo
 
                 demo = make_maze_demo(quality, seed=seed)
+            elif args.task == "ant_maze":
+                from hrlfd.data.ant_maze_planner import make_ant_maze_demo
+
+                demo = make_ant_maze_demo(quality, seed=seed)
             else:
                 from hrlfd.data.metaworld_demos import make_demo
 
