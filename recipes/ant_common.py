@@ -625,9 +625,26 @@ class AntTrainer(ResumableTrainer):
         }
         self.logger.log(row)
         self.log_system(wall)
+        if getattr(cfg, "video", False):
+            self.record_video()
         self.last_eval = {"paths": res.paths, "mask": res.mask}
         if self.bar is not None:
             self.bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{self.frames / wall:.0f}")
+
+    def record_video(self) -> None:
+        """One evaluation episode (the evaluation env's seed), rendered: ``videos/eval_<frames>.gif`` + W&B."""
+        from hrlfd.video import record_episode, save_gif
+
+        cfg, task = self.cfg, self.task
+        env = make_env(cfg, 1, cfg.seed + task.eval_seed_offset, evaluate=True)
+        frames = task.video_frames(env, cfg)
+        try:
+            video, ret, reached = record_episode(env, self.agent.eval_policy, cfg.eval_steps, frames)
+        finally:
+            frames.close()
+            env.close()
+        path = save_gif(video, self.run_dir / "videos" / f"eval_{self.frames:09d}.gif")
+        self.logger.log_video(path, self.frames, caption=f"return {ret:.2f}, success {reached}")
 
     def _batch(self, batch: TensorDict) -> None:
         cfg, losses, opts = self.cfg, self.losses, self.opts

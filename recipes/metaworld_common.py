@@ -73,6 +73,14 @@ class MetaWorldTask(AntTask):
 
         register_metaworld_validators()
 
+    def video_frames(self, env, cfg: AntConfig):
+        """A :class:`hrlfd.video.MujocoFrames` on the one sub-env of ``env`` (Meta-World's cameras are upside
+        down, hence the flip)."""
+        from hrlfd.video import MujocoFrames
+
+        base = env.base_env.envs[0].unwrapped
+        return MujocoFrames(base.model, base.data, camera=cfg.video_camera, flip=True)
+
     def base_env(self, cfg: AntConfig, batch: int, seed: int, evaluate: bool = False):
         from hrlfd.envs.metaworld_batch import MetaWorldBatchEnv
 
@@ -141,6 +149,9 @@ class MetaWorldConfig(AntConfig):
     sim_sigma_g: float = 0.02  # metres, on the relative subgoal
     sim_sigma_a: float = 0.5  # on the ±1 actions
     checkpoint_every: int = 5_000
+    # videos: one evaluation episode per evaluation, rendered offscreen (MUJOCO_GL=egl), GIF + W&B
+    video: bool = False
+    video_camera: str = "corner"  # a Meta-World camera: corner, corner2, corner3, topview, behindGripper, …
 
     def known_tasks(self) -> dict[str, AntTask]:
         return TASKS
@@ -171,3 +182,7 @@ class MetaWorldConfig(AntConfig):
             if getattr(self, key) is None and self.subgoal_scale is not None:
                 setattr(self, key, ratio * self.subgoal_scale)
         super().validate()
+        if self.video:
+            from hrlfd.video import check_rendering
+
+            check_rendering()

@@ -220,3 +220,52 @@ def test_drawer_open_resume_equals_uninterrupted(tmp_path, monkeypatch, demos):
     assert rows(run_dir) == rows(reference)
     other = drawer_open.train(cfg(tmp_path / "other", "seed=1"))
     assert rows(other) != rows(reference)
+
+
+# ---------------------------------------------------------------------------------------------- videos
+VIDEO_RUN = [
+    "train",
+    "door_open",
+    "algo=hrac",
+    *[o for o in TINY if not o.startswith(("frames=", "eval_every=", "logger="))],
+    "frames=75",
+    "eval_every=75",
+    "video=true",
+]
+
+
+def _cli(args: list[str], **env: str):
+    import os
+    import subprocess
+    import sys
+
+    full = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")} | env
+    return subprocess.run(
+        [sys.executable, "-m", "hrlfd.cli", *args], capture_output=True, text=True, env=full, timeout=600
+    )
+
+
+def test_evaluation_videos_reach_the_run_dir_and_wandb(tmp_path):
+    """``video=true`` with MUJOCO_GL=egl: one GIF per evaluation, upright, mirrored into the offline W&B run."""
+    from PIL import Image
+
+    run_dir = tmp_path / "run"
+    res = _cli([*VIDEO_RUN, "logger=wandb", f"run_dir={run_dir}"], MUJOCO_GL="egl", WANDB_MODE="offline")
+    assert res.returncode == 0, res.stderr[-2000:]
+    gifs = sorted((run_dir / "videos").glob("eval_*.gif"))
+    assert [g.name for g in gifs] == ["eval_000000075.gif"]
+    with Image.open(gifs[0]) as im:
+        assert im.size == (320, 240) and 2 <= im.n_frames <= 51  # reset + ≤ 50 steps (repeats merged)
+        frame = torch.tensor(list(im.convert("RGB").getdata()), dtype=torch.float32).reshape(240, 320, 3)
+    assert frame.std() > 10  # a rendered scene, not a blank image
+    assert list((run_dir / "wandb").glob("offline-run-*/files/media/videos/eval/*.gif"))
+
+
+def test_video_without_an_offscreen_backend_is_one_line():
+    res = _cli([*VIDEO_RUN, "logger=none", "run_dir=never"], MUJOCO_GL="glfw")
+    assert res.returncode == 2
+    lines = [ln for ln in res.stderr.strip().splitlines() if "[torchrl][INFO]" not in ln]
+    assert len(lines) == 1, lines
+    last = lines[0]
+    assert last.startswith("hrlfd: error: video=true needs offscreen rendering") and "MUJOCO_GL=egl" in last
+    assert not Path("never").exists()

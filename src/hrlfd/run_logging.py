@@ -132,6 +132,15 @@ class RunLogger:
         self.system.append(row)
         self._mirror({f"system/{k}" if k != "frames" else k: v for k, v in row.items()})
 
+    def log_video(self, path: Path, frames: int, caption: str = "") -> None:
+        """An evaluation video already saved at ``path`` (a GIF), mirrored to W&B as ``eval/video``."""
+        if self.backend is not None and type(self.backend).__name__ == "WandbLogger":
+            import wandb
+
+            self.backend.experiment.log(
+                {"eval/video": wandb.Video(str(path), caption=caption)}, step=int(frames)
+            )
+
     def _mirror(self, row: dict[str, float]) -> None:
         if self.backend is not None:
             step = int(row["frames"])

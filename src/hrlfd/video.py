@@ -1,0 +1,99 @@
+"""Videos of evaluation episodes: offscreen MuJoCo rendering, a GIF in the run directory, the same file in W&B.
+
+Extends TorchRL's ``EnvBase.rollout`` through its ``callback`` hook: after every step the callback renders the
+sub-env's ``MjData`` with a :class:`mujoco.Renderer`. Rendering needs an OpenGL backend chosen before MuJoCo is
+imported; headless machines use ``MUJOCO_GL=egl``. :func:`check_rendering` turns a missing backend into one line.
+GIFs are written with Pillow (already required by matplotlib), so no video encoder is needed; W&B logs the file as a
+``wandb.Video``.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from hrlfd.errors import HrlfdError
+
+
+def check_rendering() -> None:
+    """Raise a one-line :class:`HrlfdError` unless MuJoCo can render offscreen here."""
+    import mujoco
+
+    try:
+        with warnings.catch_warnings():  # glfw warns before it fails; the error below says it all
+            warnings.simplefilter("ignore")
+            model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+            with mujoco.Renderer(model, 8, 8) as renderer:
+                renderer.update_scene(mujoco.MjData(model))
+                renderer.render()
+    except Exception as e:  # no display / no EGL: whatever the backend raises
+        backend = os.environ.get("MUJOCO_GL", "") or "default (glfw)"
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise HrlfdError(
+            f"video=true needs offscreen rendering, which failed with MUJOCO_GL={backend} ({first}); "
+            "set MUJOCO_GL=egl"
+        ) from None
+
+
+class MujocoFrames:
+    """A rollout callback that renders ``model``/``data`` after each step from ``camera`` (flipped if asked)."""
+
+    def __init__(
+        self, model, data, *, camera: str | int = -1, height: int = 240, width: int = 320, flip=False
+    ):
+        import mujoco
+
+        self.data, self.camera, self.flip = data, camera, flip
+        self.renderer = mujoco.Renderer(model, height, width)
+        self.frames: list[np.ndarray] = []
+
+    def capture(self) -> None:
+        self.renderer.update_scene(self.data, camera=self.camera)
+        frame = self.renderer.render()
+        self.frames.append(np.ascontiguousarray(frame[::-1] if self.flip else frame))
+
+    def __call__(self, env: EnvBase, td) -> None:
+        self.capture()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+@torch.no_grad()
+def record_episode(
+    env: EnvBase, policy: Callable, max_steps: int, frames: MujocoFrames
+) -> tuple[np.ndarray, float, bool]:
+    """One evaluation episode of ``policy`` on the single-env ``env`` (batch [1]): its frames (T+1, H, W, 3) uint8,
+    return and whether it terminated (reached the goal). The first frame is the reset state."""
+    with set_exploration_type(ExplorationType.RANDOM):  # as hrlfd.evaluate.evaluate
+        td = env.reset()
+        frames.capture()
+        td = env.rollout(
+            max_steps,
+            policy,
+            tensordict=td,
+            auto_reset=False,
+            break_when_any_done=True,
+            callback=frames,
+        )
+    reward = float(td["next", "reward"].sum())
+    terminated = bool(td["next", "terminated"].any())
+    return np.stack(frames.frames), reward, terminated
+
+
+def save_gif(frames: np.ndarray, path: str | os.PathLike, fps: int = 20) -> Path:
+    """Frames (T, H, W, 3) uint8 as a looping GIF at ``fps``."""
+    from PIL import Image
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+    return path
