@@ -24,7 +24,9 @@ on from the first update with an untrained ψ (Q4).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -32,7 +34,7 @@ from types import SimpleNamespace
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
-from torchrl.collectors import Collector
+from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.modules import AdditiveGaussianModule
@@ -146,7 +148,8 @@ class AntConfig:
     threads: int = 1
     # collection
     num_envs: int = 4
-    rollout_len: int = 50  # frames per batch = num_envs · rollout_len
+    rollout_len: int = 50  # frames per batch = num_envs · rollout_len (· num_workers)
+    num_workers: int = 0  # > 0: TorchRL MultiSyncCollector over that many processes
     nthread: int = 1  # MuJoCo batch threads (the caller's included)
     k: int = 10  # manager_propose_freq
     max_steps: int = 500
@@ -253,6 +256,7 @@ class AntConfig:
                 "ctrl_updates_per_frame",
                 "man_rew_scale",
                 "ctrl_rew_scale",
+                "num_workers",
             ),
         )
         require_ranges(
@@ -436,18 +440,40 @@ def make_optimizers(cfg: AntConfig, losses: SimpleNamespace) -> dict[str, torch.
     }
 
 
-def make_collector(cfg: AntConfig, env: TransformedEnv, policy, total_frames: int, device: torch.device):
-    """A single-process TorchRL ``Collector`` (the env steps N ants at once; its state checkpoints exactly).
-    The env lives on the CPU (MuJoCo); on CUDA the policy runs and the batches are stored on the GPU."""
+def make_collector(
+    cfg: AntConfig,
+    env_fn: Callable[[], TransformedEnv],
+    policy,
+    total_frames: int,
+    device: torch.device,
+    seed: int,
+):
+    """A TorchRL ``Collector`` in this process (its env steps N ants at once and checkpoints exactly), or with
+    ``num_workers > 0`` a ``MultiSyncCollector`` over that many processes, each with its own batched env;
+    ``update_policy_weights_`` then ships both levels' weights and the manager's mode buffer to every worker, and
+    ``set_seed`` gives the workers distinct env seeds. The env lives on the CPU (MuJoCo); on CUDA the policy runs
+    and the batches are stored on the GPU."""
     kwargs = (
         {}
         if device.type == "cpu"
         else {"env_device": "cpu", "policy_device": device, "storing_device": device}
     )
+    frames_per_batch = cfg.num_envs * cfg.rollout_len
+    if cfg.num_workers > 0:
+        collector = MultiSyncCollector(
+            [env_fn] * cfg.num_workers,
+            policy,
+            frames_per_batch=frames_per_batch * cfg.num_workers,
+            total_frames=total_frames,
+            cat_results="stack",
+            **kwargs,
+        )
+        collector.set_seed(seed)
+        return collector
     return Collector(
-        env,
+        env_fn(),
         policy,
-        frames_per_batch=cfg.num_envs * cfg.rollout_len,
+        frames_per_batch=frames_per_batch,
         total_frames=total_frames,
         auto_register_policy_transforms=False,
         **kwargs,
@@ -598,10 +624,16 @@ class AntTrainer(ResumableTrainer):
 
     # ------------------------------------------------------------------ pieces
     def _collector(self, saved: dict | None):
+        """The run's collector; ``saved`` continues the one of a checkpoint (exactly in this process; with
+        workers the in-flight episodes restart on fresh env seeds)."""
         cfg = self.cfg
-        env = make_env(cfg, cfg.num_envs, cfg.seed)
-        collector = make_collector(cfg, env, self.agent.policy, cfg.frames, self.device)
-        if saved is not None:
+        total, seed = cfg.frames, cfg.seed
+        exact = saved is not None and saved.get("exact")
+        if saved is not None and not exact:
+            total, seed = cfg.frames - self.frames, cfg.seed + self.frames
+        env_fn = functools.partial(make_env, cfg, cfg.num_envs, seed)
+        collector = make_collector(cfg, env_fn, self.agent.policy, total, self.device, seed)
+        if exact:
             load_collector_state(collector, saved)
             set_rng_state(saved["rng"])  # building a collector runs the policy once (draws from the RNG)
         return collector
@@ -648,6 +680,8 @@ class AntTrainer(ResumableTrainer):
 
     def _batch(self, batch: TensorDict) -> None:
         cfg, losses, opts = self.cfg, self.losses, self.opts
+        if batch.ndim > 2:  # [workers, envs, T] → [workers · envs, T]
+            batch = batch.reshape(-1, batch.shape[-1])
         batch = batch.to(self.device)
         before = self.frames
         self.frames += batch.numel()

@@ -5,6 +5,7 @@ import csv
 import math
 from pathlib import Path
 
+import hrlfd.recipes.ant_common as ant_common
 import hrlfd.recipes.ant_gather as ant_gather
 import hrlfd.recipes.ant_maze as ant_maze
 import pytest
@@ -422,3 +423,49 @@ def test_ant_maze_resume_equals_uninterrupted(tmp_path, monkeypatch, maze_demo):
     assert rows(run_dir) == rows(reference)  # no duplicate, no missing row, same losses
     other = ant_maze.train(_cfg(ant_maze, tmp_path / "other", *extra, "seed=1"))
     assert rows(other) != rows(reference)  # the comparison can fail
+
+
+def test_multiprocess_collection_ships_both_levels_weights(tmp_path):
+    """Two worker processes: after update_policy_weights_ every worker's manager, controller and manager mode
+    are the trainer's (a constant subgoal and a constant action that only the new weights produce)."""
+    import functools
+
+    from tensordict.nn import TensorDictSequential
+
+    cfg = _cfg(ant_maze, tmp_path / "unused", "num_workers=2", "rollout_len=10", "algo=hrac")
+    agent = ant_common.make_agent(cfg, torch.device("cpu"))
+    policy = TensorDictSequential(agent.gate, agent.controller)  # no action noise: outputs are exact
+    env_fn = functools.partial(ant_common.make_env, cfg, cfg.num_envs, cfg.seed)
+    collector = ant_common.make_collector(cfg, env_fn, policy, 400, torch.device("cpu"), cfg.seed)
+    try:
+        it = iter(collector)
+        first = next(it)
+        assert first.shape == (2, cfg.num_envs, 10)
+        assert not torch.equal(first["observation"][0], first["observation"][1])  # distinct worker seeds
+        with torch.no_grad():
+            for net, value in ((agent.manager.module.net, 0.5), (agent.ctrl_actor.net.net, -0.25)):
+                last = [m for m in net.modules() if isinstance(m, nn.Linear)][-1]
+                last.weight.zero_()
+                last.bias.fill_(value)
+        agent.gate.set_mode("deterministic")
+        collector.update_policy_weights_()
+        batch = next(it)
+        # at the next proposal every worker's manager outputs scale·tanh(0.5), its controller 30·tanh(−0.25)
+        replan = batch["subgoal_step"].squeeze(-1) == 0
+        assert replan.any()
+        expected = cfg.subgoal_scale * math.tanh(0.5)
+        torch.testing.assert_close(
+            batch["subgoal"][replan], torch.full_like(batch["subgoal"][replan], expected)
+        )
+        a = batch["action"][:, :, 1:]  # after the first step all actions come from the new controller
+        torch.testing.assert_close(a, torch.full_like(a, 30 * math.tanh(-0.25)))
+    finally:
+        collector.shutdown()
+
+
+def test_ant_maze_trains_with_two_collector_workers(tmp_path):
+    run_dir = ant_maze.train(_cfg(ant_maze, tmp_path / "run", "num_workers=2", "rollout_len=25", "algo=hrac"))
+    got = rows(run_dir)
+    assert [int(r["frames"]) for r in got] == [200, 400]
+    assert all(math.isfinite(float(r[n])) for r in got for n in LOSSES)
+    assert int(got[-1]["hl_buffer"]) > 0 and int(got[-1]["ll_buffer"]) == 400
