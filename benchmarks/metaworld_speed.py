@@ -6,6 +6,8 @@ Rows per task:
   truncation), the baseline;
 * ``ours``: :func:`hrlfd.envs.metaworld_env.make_metaworld_env`, ``env.rollout(steps, break_when_any_done=False)``
   with TorchRL's random actions (``env.rand_action``), the returned TensorDict stacked as usual;
+* ``ours, batched N=8``: :class:`hrlfd.envs.metaworld_batch.MetaWorldBatchEnv`, the env the recipes train on (8
+  envs per TensorDict step; env-steps counted);
 * ``plain GymWrapper``: the same gym env and adapter in an untrimmed ``GymWrapper`` with TorchRL's
   ``default_info_dict_reader``, for reference.
 
@@ -26,6 +28,7 @@ from collections.abc import Callable
 import torch
 
 TARGET_RATIO = 1.5
+BATCH = 8
 
 
 def timed(fn: Callable[[int], object], steps: int) -> tuple[float, float]:
@@ -39,6 +42,7 @@ def runners(task: str) -> dict[str, Callable[[int], object]]:
     import gymnasium as gym
     from torchrl.envs import GymWrapper, default_info_dict_reader
 
+    from hrlfd.envs.metaworld_batch import MetaWorldBatchEnv
     from hrlfd.envs.metaworld_env import (
         MetaWorldGymAdapter,
         make_metaworld_env,
@@ -60,9 +64,16 @@ def runners(task: str) -> dict[str, Callable[[int], object]]:
         MetaWorldGymAdapter(gym.make("Meta-World/MT1", env_name=metaworld_env_name(task), seed=0))
     )
     plain.set_info_dict_reader(default_info_dict_reader(["success"], spec=[ours.observation_spec["success"]]))
+    batched = MetaWorldBatchEnv(task, BATCH, seed=0)  # what the recipes step: N envs, one TensorDict per step
+    batched.reset()
+
+    def batched_rollout(steps: int) -> None:
+        batched.rollout(max(steps // BATCH, 1), break_when_any_done=False)
+
     return {
         "raw": raw_loop,
         "ours": lambda steps: ours.rollout(steps, break_when_any_done=False),
+        f"ours, batched N={BATCH}": batched_rollout,
         "plain GymWrapper": lambda steps: plain.rollout(steps, break_when_any_done=False),
     }
 
@@ -98,9 +109,10 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for task, name, wall, cpu, r_wall, r_cpu in rows:
         print(f"| {task} | {name} | {wall:.0f} | {cpu:.0f} | {r_wall:.2f} | {r_cpu:.2f} |")
-    ours = [r for r in rows if r[1] == "ours"]
-    verdict = all(r[5] <= TARGET_RATIO for r in ours)
-    print(f"\ntarget: ours within {TARGET_RATIO}× of raw (CPU): {'met' if verdict else 'NOT met'}")
+    for name in ("ours", f"ours, batched N={BATCH}"):
+        ours = [r for r in rows if r[1] == name]
+        verdict = all(r[5] <= TARGET_RATIO for r in ours)
+        print(f"target: {name} within {TARGET_RATIO}× of raw (CPU): {'met' if verdict else 'NOT met'}")
 
 
 if __name__ == "__main__":
