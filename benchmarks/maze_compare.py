@@ -80,6 +80,26 @@ def _peak_rss(run_dir: Path, rows: list[dict[str, str]]) -> float:
     return max((float(r.get("peak_rss_mb") or "nan") for r in rows), default=math.nan)
 
 
+def mean_t95(xs: list[float]) -> str:
+    """mean ± the 95 % Student-t half-width over seeds (n − 1 degrees of freedom)."""
+    from hrlfd.plots import t_quantile
+
+    if len(xs) < 2:
+        return f"{xs[0]:.2f}" if xs else "–"
+    half = t_quantile(len(xs) - 1) * statistics.stdev(xs) / math.sqrt(len(xs))
+    return f"{statistics.mean(xs):.2f} ± {half:.2f}"
+
+
+def demo_steps(quality: int | None) -> str:
+    """The shipped demo's steps, and whether it reached the goal (for the "fewer steps than the demo" check)."""
+    if quality is None:
+        return "–"
+    from hrlfd.data.demo import load_demo, maze_reached_goal
+
+    demo = load_demo(f"maze_q{quality}")
+    return f"{len(demo)}" + ("" if maze_reached_goal(demo) else " (timeout)")
+
+
 def median_ci(xs: list[float]) -> str:
     ok = sorted(x for x in xs if not math.isnan(x))
     if not ok:
@@ -112,19 +132,23 @@ def main() -> None:
         if (d / "metrics.csv").is_file():
             groups.setdefault(f"{algo}" + (f" q{q}" if q else ""), []).append(summarize(d))
     lines = [
-        "| variant | seeds | frames to 5.5 (median [min, max]) | wall s to 5.5 | stable ≥5.0 after | final reward | "
-        "final steps to goal | peak RSS MB |",
-        "|---|---|---|---|---|---|---|---|",
+        "| variant | seeds | frames to 5.5 (median [min, max]) | wall s to 5.5 | stable ≥5.0 after (worst seed) | "
+        "final reward (mean ± 95 % t) | final reward [min, max] | final steps to goal | demo steps | peak RSS MB |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
+    qualities = {}
+    for algo, q, _ in jobs:
+        qualities[f"{algo}" + (f" q{q}" if q else "")] = q
     for g, rs in groups.items():
         stable = [r["stable_frac"] for r in rs if not math.isnan(r["stable_frac"])]
+        finals = [r["final_reward"] for r in rs]
+        steps = [r["final_success_steps"] for r in rs if not math.isnan(r["final_success_steps"])]
         lines.append(
             f"| {g} | {len(rs)} | {median_ci([r['frames_to_5.5'] for r in rs])} | "
             f"{median_ci([r['wall_to_5.5'] for r in rs])} | "
-            f"{(min(stable) if stable else math.nan):.2f} (worst seed) | "
-            f"{statistics.mean(r['final_reward'] for r in rs):.2f} "
-            f"[{min(r['final_reward'] for r in rs):.2f}, {max(r['final_reward'] for r in rs):.2f}] | "
-            f"{statistics.mean(r['final_success_steps'] for r in rs):.1f} | "
+            f"{(min(stable) if stable else math.nan):.2f} | "
+            f"{mean_t95(finals)} | [{min(finals):.2f}, {max(finals):.2f}] | "
+            f"{(statistics.mean(steps) if steps else math.nan):.1f} | {demo_steps(qualities[g])} | "
             f"{max(r['peak_rss_mb'] for r in rs):.0f} |"
         )
     table = "\n".join(lines)
