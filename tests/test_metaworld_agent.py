@@ -116,6 +116,14 @@ def test_higher_quality_is_not_slower_to_succeed(task):
         make_demo(task, 7, 0)
 
 
+@pytest.mark.parametrize("task", list(RECIPES))
+def test_quality_one_is_a_suboptimal_demo(task):
+    """The Meta-World issue's demo: an expert with noise whose measured success rate is ≤ 70 %."""
+    m = make_demo(task, 1, 0).metadata
+    assert 0 < m["success_rate"] <= 0.7, m["success_rate"]
+    assert m["reached_goal"] and m["steps"] > 0
+
+
 # ---------------------------------------------------------------------------------------------- the agent
 def test_agent_on_hand_xyz_sees_the_full_state_and_fits_the_workspace():
     cfg = parse_config(door_open.Config, ["hidden=16", "device=cpu", "algo=hrac"])

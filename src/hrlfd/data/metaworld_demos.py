@@ -8,7 +8,7 @@ expert's action :math:`a^E_t` is corrupted as
     is held)}\\ \mathrm{clip}(a^E_t + \sigma_q\,\epsilon_t,\,-1,\,1),\ \epsilon_t\sim\mathcal N(0, I) &
     \text{otherwise}\end{cases}
 
-with (σ_q, p_q) from :data:`QUALITY_LEVELS` (q = 5 is the clean expert). The quality is *measured*: before the demo
+with (σ_q, p_q) from :data:`TASK_QUALITY_LEVELS` (q = 5 is the clean expert). The quality is *measured*: before the demo
 is recorded, the noisy expert runs ``eval_episodes`` episodes (500 steps, stopped at the first success) and the
 metadata stores its success rate and mean steps to success; the demo is the first successful episode after those.
 
@@ -40,14 +40,14 @@ from hrlfd.envs.metaworld_env import (
     scripted_expert,
 )
 
-#: quality → (action-noise std σ_q, delay probability p_q); 5 is Meta-World's scripted expert itself.
-QUALITY_LEVELS: dict[int, tuple[float, float]] = {
-    1: (0.8, 0.6),
-    2: (0.5, 0.45),
-    3: (0.3, 0.3),
-    4: (0.15, 0.15),
-    5: (0.0, 0.0),
+#: quality → (action-noise std σ_q, delay probability p_q) per task; 5 is Meta-World's scripted expert itself.
+#: Levels 1 and 2 succeed in ≤ 70 % and ≈ 75–80 % of 500-step episodes (measured over 20 episodes, seed 0: door
+#: 0.40 / 0.80, drawer 0.30 / 0.75); door-open tolerates more noise than drawer-open, hence its noisier level 1.
+TASK_QUALITY_LEVELS: dict[str, dict[int, tuple[float, float]]] = {
+    "door_open": {1: (1.2, 0.75), 2: (0.8, 0.6), 3: (0.5, 0.45), 4: (0.3, 0.3), 5: (0.0, 0.0)},
+    "drawer_open": {1: (1.0, 0.7), 2: (0.8, 0.6), 3: (0.5, 0.45), 4: (0.3, 0.3), 5: (0.0, 0.0)},
 }
+QUALITY_LEVELS: tuple[int, ...] = (1, 2, 3, 4, 5)
 #: Demo env ids: the gymnasium id and the MT1 env name, e.g. ``"Meta-World/MT1/door-open-v3"``.
 METAWORLD_DEMO_ENV_IDS: dict[str, str] = {
     task: f"Meta-World/MT1/{name}" for task, name in METAWORLD_TASKS.items()
@@ -151,7 +151,7 @@ def make_metaworld_demo(
 
     Args:
         task: ``"door_open"`` or ``"drawer_open"``.
-        quality: key of :data:`QUALITY_LEVELS` (5: the clean expert).
+        quality: 1..5, a key of :data:`TASK_QUALITY_LEVELS` (5: the clean expert).
         seed: seeds the env's variations (``make_metaworld_env(task, seed)``) and the noise.
         k: the subgoal period of the hindsight subgoals (the recipes' k).
         eval_episodes: episodes measured before the demo is recorded (success rate, steps to success).
@@ -166,7 +166,9 @@ def make_metaworld_demo(
     if k < 1 or eval_episodes < 1 or max_tries < 1:
         raise DemoError("k, eval_episodes and max_tries must be ≥ 1")
     register_metaworld_validators()
-    noise, delay = QUALITY_LEVELS[quality]
+    if task not in TASK_QUALITY_LEVELS:
+        raise DemoError(f"unknown Meta-World task {task!r}; expected one of {', '.join(TASK_QUALITY_LEVELS)}")
+    noise, delay = TASK_QUALITY_LEVELS[task][quality]
     env = make_metaworld_env(
         task, seed, max_episode_steps=horizon
     )._env  # the gymnasium chain: no TorchRL per step
