@@ -73,3 +73,58 @@ def test_cli_makes_and_rejects(tmp_path, capsys):
     assert main(["demo", "make", "ant_maze", "quality=7"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "quality must be one of [3, 4, 5]" in err[0]
+
+
+# ---------------------------------------------------------------------------------------------- Ant Gather
+def test_gather_tour_collects_its_apples_and_no_bomb():
+    from hrlfd.data.ant_gather_planner import BOMB_CLEARANCE, QUALITY_APPLES, make_ant_gather_demo
+    from hrlfd.envs.ant_gather import AntGatherEnv
+
+    env = AntGatherEnv()
+    env.reset(seed=0)
+    apples_xy = env.objects_xy[env.objects_is_apple]
+    bombs_xy = env.objects_xy[~env.objects_is_apple]
+    lengths = []
+    for q, n in QUALITY_APPLES.items():
+        demo = make_ant_gather_demo(q, seed=0)
+        m = demo.metadata
+        assert (m["apples"], m["bombs"], m["return"]) == (n, 0, float(n))
+        xy = demo.states[:, :2].numpy()
+        assert np.allclose(xy[0], 0.0) and np.abs(xy).max() <= 10.5
+        near_bomb = np.linalg.norm(xy[:, None] - bombs_xy[None], axis=-1).min()
+        assert near_bomb > 1.0, near_bomb  # never inside a bomb's catch radius
+        assert BOMB_CLEARANCE > 1.0
+        visited = (np.linalg.norm(xy[:, None] - apples_xy[None], axis=-1) < 1.0).any(0).sum()
+        assert visited >= n - 1  # the last catch happens on the step after the last recorded state
+        lengths.append(len(demo))
+    assert lengths == sorted(lengths)  # more apples, longer tour
+    env.close()
+
+
+def test_gather_demo_sensors_are_the_envs():
+    """At demo states, the env's own sensors (ant placed there, caught objects removed) read what the demo holds."""
+    from hrlfd.data.ant_gather_planner import make_ant_gather_demo
+    from hrlfd.envs.ant_gather import AntGatherEnv
+
+    demo = make_ant_gather_demo(4, seed=2)
+    env = AntGatherEnv()
+    env.reset(seed=2)
+    xy_obj = env.objects_xy.copy()
+    alive = np.ones(len(xy_obj), dtype=bool)
+    s = demo.states.double().numpy()
+    for t in range(len(demo)):
+        if t > 0:
+            alive &= np.sum((xy_obj - s[t, :2]) ** 2, axis=1) >= 1.0
+        if t % 7:
+            continue
+        env.objects_alive = alive.copy()
+        env.set_state(s[t, :15], s[t, 15:29])
+        apples, bombs = env.sensor_readings()
+        # float32 states move a heading that is exactly axis-aligned across a bin edge: compare the readings of
+        # each kind as multisets (the intensities carry the distances and which objects are alive)
+        for got, want in ((apples, s[t, 29:39]), (bombs, s[t, 39:49])):
+            np.testing.assert_allclose(np.sort(got), np.sort(want), atol=1e-5)
+    assert (s[:, 29:49] > 0).any()  # the check sees objects
+    env.close()
+    register_ant_validators()
+    assert main(["demo", "make", "ant_gather", "quality=9"]) == 2

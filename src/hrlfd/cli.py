@@ -23,7 +23,7 @@ RECIPES: dict[str, str] = {
     "door_open": "hrlfd.recipes.door_open",
     "drawer_open": "hrlfd.recipes.drawer_open",
 }
-DEMO_TASKS = ("maze", "ant_maze", "door_open", "drawer_open")  # demo make
+DEMO_TASKS = ("maze", "ant_maze", "ant_gather", "door_open", "drawer_open")  # demo make
 IMPORT_TASKS = ("maze", "ant_maze", "ant_gather")  # demo import (the authors' NumPy files)
 
 
@@ -124,6 +124,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 from hrlfd.data.ant_maze_planner import make_ant_maze_demo
 
                 demo = make_ant_maze_demo(quality, seed=seed)
+            elif args.task == "ant_gather":
+                from hrlfd.data.ant_gather_planner import make_ant_gather_demo
+
+                demo = make_ant_gather_demo(quality, seed=seed)
             else:
                 from hrlfd.data.metaworld_demos import make_demo
 

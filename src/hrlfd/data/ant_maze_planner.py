@@ -111,8 +111,10 @@ def _with_backtrack(points: np.ndarray, length: float) -> np.ndarray:
     )
 
 
-def _positions(points: np.ndarray, speed: float, amplitude: float, rng: np.random.Generator, horizon: int):
-    """xy at each step (T+1, 2), stopping at the route's end or after ``horizon`` steps."""
+def route_positions(
+    points: np.ndarray, speed: float, amplitude: float, rng: np.random.Generator, horizon: int
+) -> tuple[np.ndarray, float]:
+    """(xy at each step, route length): xy (T+1, 2), stopping at the route's end or after ``horizon`` steps."""
     seg = np.diff(points, axis=0)
     lengths = np.linalg.norm(seg, axis=1)
     ends = np.cumsum(lengths)
@@ -128,8 +130,9 @@ def _positions(points: np.ndarray, speed: float, amplitude: float, rng: np.rando
     return xy + amplitude * np.sin(2 * np.pi * frac)[:, None] * normals[i], total
 
 
-def _states(xy: np.ndarray, init_qpos: np.ndarray) -> np.ndarray:
-    """(T+1, 30) observations: standing pose at ``xy``, heading along the motion, finite-difference velocity."""
+def kinematic_ant(xy: np.ndarray, init_qpos: np.ndarray) -> np.ndarray:
+    """(T+1, 29) ant coordinates (qpos[:15], qvel[:14]): the standing pose at ``xy``, heading along the motion,
+    finite-difference torso velocity."""
     n = len(xy)
     vel = np.zeros_like(xy)
     vel[1:] = np.diff(xy, axis=0) / (TIMESTEP * FRAME_SKIP)
@@ -142,8 +145,7 @@ def _states(xy: np.ndarray, init_qpos: np.ndarray) -> np.ndarray:
     )  # (w, x, y, z): a yaw
     qvel = np.zeros((n, ANT_QVEL_DIM))
     qvel[:, :2] = vel
-    t = np.arange(n, dtype=np.float64)[:, None] * ANT_MAZE_TIME_SCALE
-    return np.concatenate([qpos, qvel, t], axis=1)
+    return np.concatenate([qpos, qvel], axis=1)
 
 
 def make_ant_maze_demo(quality: int, seed: int = 0, k: int = 10) -> Demonstration:
@@ -156,13 +158,14 @@ def make_ant_maze_demo(quality: int, seed: int = 0, k: int = 10) -> Demonstratio
         raise DemoError(f"k must be ≥ 1, got {k}")
     speed, amplitude, backtrack = QUALITY_LEVELS[quality]
     route = _with_backtrack(cell_route(), backtrack)
-    xy, length = _positions(route, speed, amplitude, np.random.default_rng(seed), ANT_MAZE_MAX_STEPS)
+    xy, length = route_positions(route, speed, amplitude, np.random.default_rng(seed), ANT_MAZE_MAX_STEPS)
     walls = maze_walls()
     inside = [t for t, p in enumerate(xy) if any(w.contains_xy(p, WALL_MARGIN) for w in walls)]
     if inside:  # a planner bug, not a user error
         raise RuntimeError(f"planner route enters a wall at step {inside[0]}: {xy[inside[0]]}")
     env = AntMazeEnv()
-    states = torch.from_numpy(_states(xy, env.init_qpos))
+    t = np.arange(len(xy), dtype=np.float64)[:, None] * ANT_MAZE_TIME_SCALE
+    states = torch.from_numpy(np.concatenate([kinematic_ant(xy, env.init_qpos), t], axis=1))
     env.close()
     dist = np.linalg.norm(xy[1:] - np.asarray(ANT_MAZE_EVAL_GOAL), axis=1)
     return demo_from_trajectory(
