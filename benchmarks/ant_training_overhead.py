@@ -61,19 +61,15 @@ def timed_training(frames: int, num_envs: int, hidden: int, run_dir: Path):
     orig_init, orig_boundary = ant_common.AntTrainer.__init__, ant_common.AntTrainer._boundary
     orig_ckpt = ant_common.AntTrainer.checkpoint
 
-    def ctrl(*a, **k):
-        box["ctrl"] += 1
-        t = time.perf_counter()
-        out = orig_ctrl(*a, **k)
-        box["in_loop"] += time.perf_counter() - t
-        return out
+    def counted(name: str, fn):
+        def wrapper(*a, **k):
+            box[name] += 1
+            t = time.perf_counter()
+            out = fn(*a, **k)
+            box["in_loop"] += time.perf_counter() - t
+            return out
 
-    def man(*a, **k):
-        box["man"] += 1
-        t = time.perf_counter()
-        out = orig_man(*a, **k)
-        box["in_loop"] += time.perf_counter() - t
-        return out
+        return wrapper
 
     def init(self, *a, **k):
         orig_init(self, *a, **k)
@@ -83,7 +79,8 @@ def timed_training(frames: int, num_envs: int, hidden: int, run_dir: Path):
         box["marks"].append((time.perf_counter(), self.frames, box["ctrl"], box["man"], box["in_loop"]))
         return orig_boundary(self, collector)
 
-    ant_common.controller_update, ant_common.manager_update = ctrl, man
+    ant_common.controller_update = counted("ctrl", orig_ctrl)
+    ant_common.manager_update = counted("man", orig_man)
     ant_common.AntTrainer.__init__, ant_common.AntTrainer._boundary = init, boundary
 
     def no_checkpoint(self, collector):

@@ -34,7 +34,6 @@ from types import SimpleNamespace
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
-from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.modules import AdditiveGaussianModule
@@ -66,6 +65,7 @@ from hrlfd.runs import (
     DEVICES,
 )
 from hrlfd.training import ResumableTrainer, adam, run_training, train_adjacency
+from hrlfd.training import make_collector as make_loop_collector
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 
@@ -458,24 +458,13 @@ def make_collector(
         if device.type == "cpu"
         else {"env_device": "cpu", "policy_device": device, "storing_device": device}
     )
-    frames_per_batch = cfg.num_envs * cfg.rollout_len
-    if cfg.num_workers > 0:
-        collector = MultiSyncCollector(
-            [env_fn] * cfg.num_workers,
-            policy,
-            frames_per_batch=frames_per_batch * cfg.num_workers,
-            total_frames=total_frames,
-            cat_results="stack",
-            **kwargs,
-        )
-        collector.set_seed(seed)
-        return collector
-    return Collector(
-        env_fn(),
+    return make_loop_collector(
+        env_fn,
         policy,
-        frames_per_batch=frames_per_batch,
+        frames_per_batch=cfg.num_envs * cfg.rollout_len,
         total_frames=total_frames,
-        auto_register_policy_transforms=False,
+        num_workers=cfg.num_workers,
+        seed=seed,
         **kwargs,
     )
 

@@ -21,7 +21,6 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
-from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
@@ -48,6 +47,7 @@ from hrlfd.runs import (
     DEVICES,
 )
 from hrlfd.training import ResumableTrainer, adam, run_training, train_adjacency
+from hrlfd.training import make_collector as make_loop_collector
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 RECIPE = "maze"
@@ -331,23 +331,13 @@ def make_collector(cfg: Config, env_fn, policy, total_frames: int, seed: int):
     """A TorchRL ``Collector`` in this process, or a ``MultiSyncCollector`` over ``num_workers`` processes
     (``set_seed`` gives every worker its own env seed and torch/NumPy seeds, so workers do not replay one
     another's noise)."""
-    frames_per_batch = cfg.num_envs * cfg.rollout_len
-    if cfg.num_workers > 0:
-        collector = MultiSyncCollector(
-            [env_fn] * cfg.num_workers,
-            policy,
-            frames_per_batch=frames_per_batch * cfg.num_workers,
-            total_frames=total_frames,
-            cat_results="stack",
-        )
-        collector.set_seed(seed)
-        return collector
-    return Collector(
-        env_fn(),
+    return make_loop_collector(
+        env_fn,
         policy,
-        frames_per_batch=frames_per_batch,
+        frames_per_batch=cfg.num_envs * cfg.rollout_len,
         total_frames=total_frames,
-        auto_register_policy_transforms=False,
+        num_workers=cfg.num_workers,
+        seed=seed,
     )
 
 

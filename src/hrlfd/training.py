@@ -10,10 +10,12 @@ import os
 import resource
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import torch
+from torchrl.envs import EnvBase
 
 from hrlfd.checkpoint import (
     collector_state,
@@ -54,6 +56,44 @@ def adam(params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
     300-wide MLPs a step costs 0.16 ms instead of 0.57 ms on one CPU core; the manager steps once per HL
     transition, so this is ≈10 % of a Maze run)."""
     return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
+
+
+def make_collector(
+    env_fn: Callable[[], EnvBase],
+    policy,
+    *,
+    frames_per_batch: int,
+    total_frames: int,
+    num_workers: int,
+    seed: int,
+    **device_kwargs,
+):
+    """TorchRL's ``Collector`` on ``env_fn()`` in this process (its carrier and env state checkpoint exactly), or
+    with ``num_workers > 0`` a ``MultiSyncCollector`` over that many processes, batches stacked
+    ``[workers, envs, T]``, ``frames_per_batch`` per worker. ``set_seed`` gives every worker its own env, torch and
+    NumPy seeds; ``update_policy_weights_`` ships every parameter and buffer of ``policy`` (both levels, the
+    manager's mode) to the workers."""
+    from torchrl.collectors import Collector, MultiSyncCollector
+
+    if num_workers > 0:
+        collector = MultiSyncCollector(
+            [env_fn] * num_workers,
+            policy,
+            frames_per_batch=frames_per_batch * num_workers,
+            total_frames=total_frames,
+            cat_results="stack",
+            **device_kwargs,
+        )
+        collector.set_seed(seed)
+        return collector
+    return Collector(
+        env_fn(),
+        policy,
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames,
+        auto_register_policy_transforms=False,
+        **device_kwargs,
+    )
 
 
 class Means:
