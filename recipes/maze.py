@@ -476,6 +476,11 @@ class MazeTrainer(ResumableTrainer):
         self.phase_start, self.n_man_updates = state["phase_start"], state["n_man_updates"]
         self.visits = state["visits"]
 
+    def extend_from(self, state: dict) -> None:
+        super().extend_from(state)
+        scale = state["config"]["frames"] / self.cfg.frames  # visits are stored at fractions of the run
+        state["visits"] = [(f * scale, counts) for f, counts in state["visits"]]
+
     # ------------------------------------------------------------------ pieces
     def _collector(self, pretrain: bool, total: int, seed: int, saved: dict | None):
         """The phase's TorchRL collector; ``saved`` continues the one of a checkpoint."""

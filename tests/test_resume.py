@@ -60,6 +60,29 @@ def test_same_seed_same_metrics_bit_for_bit(tmp_path, reference):
     assert rows(tmp_path / "other") != rows(reference)  # the comparison can fail
 
 
+def test_a_finished_run_is_extended_with_frames(tmp_path, capsys, reference):
+    """``--resume RUN_DIR frames=N``: learning goes on from the final state; the first 2,400 frames' rows stay."""
+    import shutil
+
+    from hrlfd.runs import load_config
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(reference, run_dir)
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run_dir), "frames=4000"]) == 0
+    assert "extending the run from frame 2400 to 4000" in capsys.readouterr().err
+    got = rows(run_dir)
+    assert got[: len(rows(reference))] == rows(reference)
+    assert [int(r["frames"]) for r in got[len(rows(reference)) :]] == [3200, 4000]
+    assert all(float(r["loss_manager_critic"]) == float(r["loss_manager_critic"]) for r in got[-2:])
+    assert load_config(run_dir)["frames"] == 4000  # a later resume knows the new length
+    assert main(["train", "--resume", str(run_dir)]) == 0
+    assert "run already finished at frame 4000" in capsys.readouterr().err
+    assert main(["train", "--resume", str(run_dir), "frames=1000"]) == 2
+    assert "can only be extended" in capsys.readouterr().err
+    assert main(["train", "--resume", str(run_dir), "seed=3"]) == 2
+
+
 def test_checkpoints_do_not_perturb_the_run(tmp_path, reference):
     assert train(tmp_path / "rare", "checkpoint_every=0") == 0
     assert rows(tmp_path / "rare") == rows(reference)

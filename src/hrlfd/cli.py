@@ -48,7 +48,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from hrlfd.runs import load_config
 
     overrides = list(args.overrides)
-    if args.recipe is not None and args.recipe.startswith("resume="):
+    if args.recipe is not None and "=" in args.recipe:  # ``train --resume DIR frames=N``: no recipe given
         overrides.insert(0, args.recipe)
         args.recipe = None
     resume = args.resume
@@ -56,14 +56,23 @@ def cmd_train(args: argparse.Namespace) -> int:
         resume = item.split("=", 1)[1]
         overrides.remove(item)
     if resume is not None:
-        if args.recipe is not None or overrides:
+        extra = [o for o in overrides if not o.startswith("frames=")]
+        if args.recipe is not None or extra:
             raise HrlfdError(
-                "a resumed run takes its config from its run directory: give no recipe or overrides"
+                "a resumed run takes its config from its run directory: give no recipe and no override "
+                "but frames=N (to extend a run)"
             )
         saved = load_config(Path(resume))
         module = recipe_module(saved.get("recipe", ""))
         saved["run_dir"] = str(resume)
+        old_frames = saved.get("frames")
+        for item in overrides:  # frames=N: run on to N frames (a finished run is extended)
+            saved["frames"] = item.split("=", 1)[1]
         cfg = parse_config(module.Config, saved)
+        if isinstance(old_frames, int) and cfg.frames < old_frames:
+            raise HrlfdError(
+                f"frames={cfg.frames} is below the run's {old_frames}: a run can only be extended"
+            )
         run_dir = module.train(cfg, resume=True)
     else:
         if args.recipe is None:

@@ -308,6 +308,13 @@ class ResumableTrainer:
     def _run(self, saved: dict | None) -> None:
         raise NotImplementedError
 
+    def extend_from(self, state: dict) -> None:
+        """Turn the final ``state`` of a finished run into a resume point for more frames (``cfg.frames``): back
+        to the learning phase, with a collector that starts fresh episodes on new env seeds (the final
+        checkpoint holds no episode in flight)."""
+        state["phase"] = "main"
+        state["collector"] = {"exact": False}
+
     def run(self, logger, state: dict | None = None) -> None:
         self.logger = logger
         saved = self.load_state_dict(state) if state is not None else None
@@ -358,8 +365,13 @@ def run_training(cfg, resume: bool, make_trainer, load_demo, demo_source) -> Pat
         trainer = make_trainer(cfg, run_dir, device, demo)
         state = load_checkpoint(run_dir, trainer.buffers()) if resume else None  # CPU: RNG states stay CPU
         if state is not None and state["phase"] == "done" and (run_dir / "curve.png").is_file():
-            print(f"run already finished at frame {state['frames']}", file=sys.stderr)
-            return run_dir
+            if cfg.frames <= state["frames"]:
+                print(f"run already finished at frame {state['frames']}", file=sys.stderr)
+                return run_dir
+            # extend a finished run: learning goes on from its final state; the episodes start afresh
+            print(f"extending the run from frame {state['frames']} to {cfg.frames}", file=sys.stderr)
+            trainer.extend_from(state)
+            save_config(run_dir, cfg)
         logger = RunLogger(
             run_dir,
             cfg.logger,
