@@ -21,8 +21,12 @@ from pathlib import Path
 THRESHOLD = 5.5
 
 
+def run_name(algo: str, quality: int | None, seed: int) -> str:
+    return f"{algo}-q{quality}-s{seed}" if quality else f"{algo}-s{seed}"
+
+
 def run_one(out: Path, algo: str, quality: int | None, seed: int, frames: int, extra: list[str]) -> Path:
-    name = f"{algo}-q{quality}-s{seed}" if quality else f"{algo}-s{seed}"
+    name = run_name(algo, quality, seed)
     run_dir = out / "runs" / name
     if (run_dir / "curve.png").is_file():  # written when a run finishes
         return run_dir
@@ -54,8 +58,12 @@ def run_one(out: Path, algo: str, quality: int | None, seed: int, frames: int, e
     return run_dir
 
 
-def summarize(run_dir: Path) -> dict[str, float]:
+def summarize(run_dir: Path, until: int | None = None) -> dict[str, float]:
+    """Frames and wall time to 5.5, stability after it, final reward and steps, peak RSS — over the evaluations up
+    to ``until`` frames (all of them by default)."""
     rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
+    if until is not None:
+        rows = [r for r in rows if int(r["frames"]) <= until]
     frames = [int(r["frames"]) for r in rows]
     reward = [float(r["eval_reward"]) for r in rows]
     wall = [float(r["wall_s"]) for r in rows]
@@ -117,6 +125,8 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=500_000)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", type=Path, default=Path("benchmarks/out/maze_compare"))
+    p.add_argument("--until", type=int, default=None, help="summarize the evaluations up to this many frames")
+    p.add_argument("--summary-only", action="store_true", help="summarize finished runs; start none")
     p.add_argument("extra", nargs="*", help="key=value overrides passed to every run")
     a = p.parse_args()
     jobs = []
@@ -125,12 +135,15 @@ def main() -> None:
         for q in qualities:
             for s in a.seeds:
                 jobs.append((algo, q, s))
-    with ThreadPoolExecutor(a.jobs) as pool:
-        dirs = list(pool.map(lambda j: run_one(a.out, *j, a.frames, a.extra), jobs))
+    if a.summary_only:
+        dirs = [a.out / "runs" / run_name(*j) for j in jobs]
+    else:
+        with ThreadPoolExecutor(a.jobs) as pool:
+            dirs = list(pool.map(lambda j: run_one(a.out, *j, a.frames, a.extra), jobs))
     groups: dict[str, list[dict[str, float]]] = {}
     for (algo, q, _), d in zip(jobs, dirs):
         if (d / "metrics.csv").is_file():
-            groups.setdefault(f"{algo}" + (f" q{q}" if q else ""), []).append(summarize(d))
+            groups.setdefault(f"{algo}" + (f" q{q}" if q else ""), []).append(summarize(d, a.until))
     lines = [
         "| variant | seeds | frames to 5.5 (median [min, max]) | wall s to 5.5 | stable ≥5.0 after (worst seed) | "
         "final reward (mean ± 95 % t) | final reward [min, max] | final steps to goal | demo steps | peak RSS MB |",
@@ -154,7 +167,7 @@ def main() -> None:
     table = "\n".join(lines)
     print(table)
     a.out.mkdir(parents=True, exist_ok=True)
-    (a.out / "table.md").write_text(table + "\n")
+    (a.out / (f"table_{a.until // 1000}k.md" if a.until else "table.md")).write_text(table + "\n")
     from hrlfd.plots import plot_runs
 
     for path in plot_runs([d for d in dirs if (d / "metrics.csv").is_file()], a.out):
