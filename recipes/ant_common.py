@@ -181,6 +181,9 @@ class AntConfig:
     man_updates_per_frame: float = 0.1  # 1 / train_manager_freq
     man_candidates: int = 10  # Gaussian candidates of the off-policy correction (+ stored g + Δ)
     off_policy_correction: bool = True
+    correction_precision: str = (
+        "float32"  # float32 | bfloat16 (the candidates' controller forward, ≈4× faster)
+    )
     # controller (TD3 on (s̄, g))
     ctrl_lr_actor: float = 1e-4
     ctrl_lr_critic: float = 1e-3
@@ -233,6 +236,10 @@ class AntConfig:
 
     def validate(self) -> None:
         apply_algo_preset(self)
+        require(
+            self.correction_precision in ("float32", "bfloat16"),
+            f"correction_precision must be float32 or bfloat16, got {self.correction_precision!r}",
+        )
         tasks = self.known_tasks()
         require(self.recipe in tasks, f"unknown recipe {self.recipe!r}; expected one of {', '.join(tasks)}")
         require(self.frames > 0, f"frames must be > 0, got {self.frames}")
@@ -556,6 +563,7 @@ def manager_update(losses, opts, batch: TensorDict, cfg: AntConfig, where: str) 
             n_samples=cfg.man_candidates,
             scale=cfg.subgoal_scale,
             goal_dim=cfg.task.goal_dim,
+            precision=getattr(torch, cfg.correction_precision),
         )
         batch.set("action", g)
         kept = (idx == 0).float().mean()

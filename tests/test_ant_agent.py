@@ -107,6 +107,30 @@ def test_correction_scores_match_a_per_row_loop_and_respect_length():
     assert scores[:, 0].argmax() is not None and (scores.argmax(-1) == 0).all()  # the true g was stored
 
 
+def test_bfloat16_correction_ranks_like_float32():
+    """The recipe's 300-wide controller at init, 256 segments of actions it took towards a hidden subgoal (σ = 1
+    noise): bf16 scores within 3 % of float32, the same pick for ≥ 99 % of segments, any other pick a near-tie."""
+    torch.manual_seed(0)
+    cfg = parse_config(ant_maze.Config, ["algo=hrac", "device=cpu"])
+    ctrl = ant_common.make_agent(cfg, torch.device("cpu")).ctrl_actor
+    b, k = 256, 10
+    obs = torch.randn(b, k + 1, 30) * 2
+    true_g = torch.rand(b, 2) * 20 - 10
+    with torch.no_grad():
+        goals = true_g[:, None] + obs[:, :1, :2] - obs[:, :k, :2]
+        actions = (ctrl(obs[:, :k], goals) + torch.randn(b, k, 8)).clamp(-30, 30)
+    cand = subgoal_candidates(true_g + 3 * torch.randn(b, 2), true_g, n_samples=10, scale=10.0)
+    length = torch.full((b,), k)
+    s32 = action_log_likelihood(ctrl, cand, obs, actions, length)
+    s16 = action_log_likelihood(ctrl, cand, obs, actions, length, precision=torch.bfloat16)
+    assert s16.dtype == torch.float32 and not torch.equal(s16, s32)  # it did run in bf16
+    assert ((s32 - s16).abs() / s32.abs()).max() < 0.03
+    pick32, pick16 = s32.argmax(-1), s16.argmax(-1)
+    assert (pick32 == pick16).float().mean() >= 0.99
+    gap = s32.max(-1).values - s32.gather(-1, pick16[:, None]).squeeze(-1)
+    assert (gap <= 0.01 * s32.abs().mean()).all()
+
+
 # ---------------------------------------------------------------------------------------------- controller loss
 OBS, ACT = 30, 8
 
