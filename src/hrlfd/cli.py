@@ -23,7 +23,14 @@ RECIPES: dict[str, str] = {
     "door_open": "hrlfd.recipes.door_open",
     "drawer_open": "hrlfd.recipes.drawer_open",
 }
-DEMO_TASKS = ("maze", "ant_maze", "ant_gather", "door_open", "drawer_open")  # demo make
+#: ``hrlfd demo make TASK``: (module, function, *leading args); the function takes (…, quality, seed=…).
+DEMO_MAKERS: dict[str, tuple[str, ...]] = {
+    "maze": ("hrlfd.data.maze_demos", "make_maze_demo"),
+    "ant_maze": ("hrlfd.data.ant_maze_planner", "make_ant_maze_demo"),
+    "ant_gather": ("hrlfd.data.ant_gather_planner", "make_ant_gather_demo"),
+    "door_open": ("hrlfd.data.metaworld_demos", "make_demo", "door_open"),
+    "drawer_open": ("hrlfd.data.metaworld_demos", "make_demo", "drawer_open"),
+}
 IMPORT_TASKS = ("maze", "ant_maze", "ant_gather")  # demo import (the authors' NumPy files)
 
 
@@ -108,99 +115,99 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
+def _options(items: list[str], allowed: tuple[str, ...], what: str) -> dict[str, str]:
+    kv = _kv(items)
+    unknown = set(kv) - set(allowed)
+    if unknown:
+        raise HrlfdError(
+            f"unknown {what} option(s) {', '.join(sorted(unknown))}; expected {', '.join(allowed)}"
+        )
+    return kv
+
+
+def _ints(kv: dict[str, str], defaults: dict[str, int | None]) -> list[int | None]:
+    try:
+        return [int(kv[k]) if k in kv else d for k, d in defaults.items()]
+    except ValueError:
+        raise HrlfdError(f"{' and '.join(defaults)} must be integers") from None
+
+
+def _save_and_print(demo, out: Path) -> None:
     from hrlfd.data import demo as demos
 
-    if args.demo_cmd == "make":
-        if args.task not in DEMO_TASKS:
-            raise HrlfdError(f"unknown demo task {args.task!r}; expected one of {', '.join(DEMO_TASKS)}")
-        kv = _kv(args.options)
-        unknown = set(kv) - {"quality", "seed", "out"}
-        if unknown:
-            raise HrlfdError(
-                f"unknown demo option(s) {', '.join(sorted(unknown))}; expected quality, seed, out"
-            )
-        try:
-            quality, seed = int(kv.get("quality", "4")), int(kv.get("seed", "0"))
-        except ValueError:
-            raise HrlfdError("quality and seed must be integers") from None
-        try:
-            if args.task == "maze":
-                from hrlfd.data.maze_demos import make_maze_demo
+    demos.save_demo(demo, out)
+    print(demos.summarize_demo(demo))
+    print(f"demo: {out}")
 
-                demo = make_maze_demo(quality, seed=seed)
-            elif args.task == "ant_maze":
-                from hrlfd.data.ant_maze_planner import make_ant_maze_demo
 
-                demo = make_ant_maze_demo(quality, seed=seed)
-            elif args.task == "ant_gather":
-                from hrlfd.data.ant_gather_planner import make_ant_gather_demo
+def _demo_make(args: argparse.Namespace) -> None:
+    if args.task not in DEMO_MAKERS:
+        raise HrlfdError(f"unknown demo task {args.task!r}; expected one of {', '.join(DEMO_MAKERS)}")
+    kv = _options(args.options, ("quality", "seed", "out"), "demo")
+    quality, seed = _ints(kv, {"quality": 4, "seed": 0})
+    module, name, *task = DEMO_MAKERS[args.task]
+    make = getattr(importlib.import_module(module), name)
+    try:
+        demo = make(*task, quality, seed=seed)
+    except ValueError as e:  # DemoError included
+        raise HrlfdError(str(e).splitlines()[0]) from None
+    _save_and_print(demo, Path(kv.get("out", f"{args.task}_q{quality}.pt")))
 
-                demo = make_ant_gather_demo(quality, seed=seed)
-            else:
-                from hrlfd.data.metaworld_demos import make_demo
 
-                demo = make_demo(args.task, quality, seed)
-        except ValueError as e:
-            raise HrlfdError(str(e).splitlines()[0]) from None
-        out = Path(kv.get("out", f"{args.task}_q{quality}.pt"))
-        demos.save_demo(demo, out)
-        print(demos.summarize_demo(demo))
-        print(f"demo: {out}")
-    elif args.demo_cmd == "import":
-        if args.task not in IMPORT_TASKS:
-            raise HrlfdError(f"unknown demo task {args.task!r}; expected one of {', '.join(IMPORT_TASKS)}")
-        if args.task == "maze":
-            if args.actions is None:
-                raise HrlfdError("the Maze import needs --actions")
-            demo = demos.import_authors_maze(args.states, args.actions, args.subgoals)
-        else:
-            from hrlfd.data.ant_demos import import_authors_ant
-            from hrlfd.envs.ant_registration import ANT_GATHER_ENV_ID, ANT_MAZE_ENV_ID
+def _demo_import(args: argparse.Namespace) -> None:
+    from hrlfd.data import demo as demos
 
-            env_id = ANT_MAZE_ENV_ID if args.task == "ant_maze" else ANT_GATHER_ENV_ID
-            demo = import_authors_ant(args.states, args.subgoals, args.actions, env_id=env_id)
-        demos.save_demo(demo, args.out)
-        print(demos.summarize_demo(demo))
-        print(f"demo: {args.out}")
-    elif args.demo_cmd == "extract":
-        from hrlfd.data.extract import PICKS, demo_from_rollout
-        from hrlfd.runs import load_config
+    if args.task not in IMPORT_TASKS:
+        raise HrlfdError(f"unknown demo task {args.task!r}; expected one of {', '.join(IMPORT_TASKS)}")
+    if args.task == "maze":
+        if args.actions is None:
+            raise HrlfdError("the Maze import needs --actions")
+        demo = demos.import_authors_maze(args.states, args.actions, args.subgoals)
+    else:
+        from hrlfd.data.ant_demos import import_authors_ant
+        from hrlfd.envs.ant_registration import ANT_GATHER_ENV_ID, ANT_MAZE_ENV_ID
 
-        kv = _kv(args.options)
-        unknown = set(kv) - {"pick", "episodes", "seed", "out"}
-        if unknown:
-            raise HrlfdError(
-                f"unknown extract option(s) {', '.join(sorted(unknown))}; expected pick, episodes, seed, out"
-            )
-        pick = kv.get("pick", "median")
-        if pick not in PICKS:
-            raise HrlfdError(f"unknown pick {pick!r}; expected one of {', '.join(PICKS)}")
-        try:
-            episodes = int(kv.get("episodes", "50"))
-            seed = int(kv["seed"]) if "seed" in kv else None
-        except ValueError:
-            raise HrlfdError("episodes and seed must be integers") from None
-        if episodes < 1:
-            raise HrlfdError(f"episodes must be ≥ 1, got {episodes}")
-        run_dir = Path(args.run_dir)
-        module = recipe_module(load_config(run_dir).get("recipe", ""))
-        rollout, info = module.rollout_run(run_dir, episodes=episodes, seed=seed)
-        demo = demo_from_rollout(rollout, info, pick)
-        out = Path(kv.get("out", str(run_dir / f"demo_{pick}.pt")))
-        demos.save_demo(demo, out)
-        print(demos.summarize_demo(demo))
-        print(f"demo: {out}")
-    elif args.demo_cmd == "show":
-        from hrlfd.data.ant_demos import register_ant_validators
-        from hrlfd.data.metaworld_demos import register_metaworld_validators
+        env_id = ANT_MAZE_ENV_ID if args.task == "ant_maze" else ANT_GATHER_ENV_ID
+        demo = import_authors_ant(args.states, args.subgoals, args.actions, env_id=env_id)
+    _save_and_print(demo, Path(args.out))
 
-        register_ant_validators()
-        register_metaworld_validators()
-        demo = demos.load_demo(args.demo)
-        print(demos.summarize_demo(demo))
-        if args.png:
-            print(f"picture: {demos.draw_maze_demo(demo, args.png)}")
+
+def _demo_extract(args: argparse.Namespace) -> None:
+    from hrlfd.data.extract import PICKS, demo_from_rollout
+    from hrlfd.runs import load_config
+
+    kv = _options(args.options, ("pick", "episodes", "seed", "out"), "extract")
+    pick = kv.get("pick", "median")
+    if pick not in PICKS:
+        raise HrlfdError(f"unknown pick {pick!r}; expected one of {', '.join(PICKS)}")
+    episodes, seed = _ints(kv, {"episodes": 50, "seed": None})
+    if episodes < 1:
+        raise HrlfdError(f"episodes must be ≥ 1, got {episodes}")
+    run_dir = Path(args.run_dir)
+    module = recipe_module(load_config(run_dir).get("recipe", ""))
+    rollout, info = module.rollout_run(run_dir, episodes=episodes, seed=seed)
+    _save_and_print(
+        demo_from_rollout(rollout, info, pick), Path(kv.get("out", str(run_dir / f"demo_{pick}.pt")))
+    )
+
+
+def _demo_show(args: argparse.Namespace) -> None:
+    from hrlfd.data import demo as demos
+    from hrlfd.data.ant_demos import register_ant_validators
+    from hrlfd.data.metaworld_demos import register_metaworld_validators
+
+    register_ant_validators()
+    register_metaworld_validators()
+    demo = demos.load_demo(args.demo)
+    print(demos.summarize_demo(demo))
+    if args.png:
+        print(f"picture: {demos.draw_maze_demo(demo, args.png)}")
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    {"make": _demo_make, "import": _demo_import, "extract": _demo_extract, "show": _demo_show}[args.demo_cmd](
+        args
+    )
     return 0
 
 
