@@ -109,12 +109,17 @@ def demo_steps(quality: int | None) -> str:
 
 
 def median_ci(xs: list[float]) -> str:
+    """Median over all seeds, a seed that never reached the threshold counting as +∞ (so the median is "not
+    reached" when half the seeds or more never got there), then [min, max] of the seeds that did."""
     ok = sorted(x for x in xs if not math.isnan(x))
     if not ok:
         return "not reached"
-    med = statistics.median(ok)
+    ranked = ok + [math.inf] * (len(xs) - len(ok))
+    n = len(ranked)
+    med = ranked[n // 2] if n % 2 else (ranked[n // 2 - 1] + ranked[n // 2]) / 2
     missing = len(xs) - len(ok)
-    return f"{med:.0f} [{ok[0]:.0f}, {ok[-1]:.0f}]" + (f" ({missing} not reached)" if missing else "")
+    head = "not reached" if math.isinf(med) else f"{med:.0f}"
+    return f"{head} [{ok[0]:.0f}, {ok[-1]:.0f}]" + (f" ({missing} not reached)" if missing else "")
 
 
 def main() -> None:
@@ -145,7 +150,7 @@ def main() -> None:
         if (d / "metrics.csv").is_file():
             groups.setdefault(f"{algo}" + (f" q{q}" if q else ""), []).append(summarize(d, a.until))
     lines = [
-        "| variant | seeds | frames to 5.5 (median [min, max]) | wall s to 5.5 | stable ≥5.0 after (worst seed) | "
+        "| variant | seeds | frames to 5.5 (median, unreached = ∞ [min, max of reached]) | wall s to 5.5 | stable ≥5.0 after (worst seed) | "
         "final reward (mean ± 95 % t) | final reward [min, max] | final steps to goal | demo steps | peak RSS MB |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
