@@ -780,7 +780,9 @@ def evaluate_run(
     """HRAC's evaluation of a run's checkpoint: Ant Maze success rate at (0, 16) and return; Gather return."""
     cfg, agent = load_agent(config_cls, run_dir)
     task = cfg.task
-    env = make_env(cfg, episodes, (cfg.seed + task.eval_seed_offset) if seed is None else seed, evaluate=True)
+    seed = (cfg.seed + task.eval_seed_offset) if seed is None else seed
+    env = make_env(cfg, episodes, seed, evaluate=True)
+    torch.manual_seed(seed)
     res = evaluate(env, agent.eval_policy, cfg.eval_steps, goal_dim=task.goal_dim)
     out = {"eval_reward": res.reward, "eval_steps": res.steps}
     if task.has_success:
@@ -795,7 +797,9 @@ def rollout_run(config_cls: type[AntConfig], run_dir: Path, episodes: int = 50, 
     cfg, agent = load_agent(config_cls, run_dir)
     task = cfg.task
     task.register_validators()  # the extracted demo is validated like every other
-    env = make_env(cfg, episodes, (cfg.seed + task.eval_seed_offset) if seed is None else seed, evaluate=True)
+    seed = (cfg.seed + task.eval_seed_offset) if seed is None else seed
+    env = make_env(cfg, episodes, seed, evaluate=True)
+    torch.manual_seed(seed)  # the same seed, the same episodes
     td = rollout_episodes(env, agent.eval_policy, cfg.eval_steps)
     return td, RolloutInfo(task.env_id, "relative", has_success=task.has_success, source=str(run_dir))
 

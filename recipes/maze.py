@@ -639,7 +639,9 @@ def load_agent(run_dir: Path, device="cpu") -> tuple[Config, SimpleNamespace]:
 
 def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
     cfg, agent = load_agent(run_dir)
-    env = make_env(cfg, episodes, (cfg.seed + 100) if seed is None else seed)
+    seed = (cfg.seed + 100) if seed is None else seed
+    env = make_env(cfg, episodes, seed)
+    torch.manual_seed(seed)  # the controller samples: same seed, same figures
     res = evaluate(env, agent.eval_policy, cfg.max_steps)
     return {
         "eval_reward": res.reward,
@@ -654,7 +656,9 @@ def rollout_run(run_dir: Path, episodes: int = 50, seed: int | None = None):
     from hrlfd.data.extract import RolloutInfo
 
     cfg, agent = load_agent(run_dir)
-    env = make_env(cfg, episodes, (cfg.seed + 100) if seed is None else seed)
+    seed = (cfg.seed + 100) if seed is None else seed
+    env = make_env(cfg, episodes, seed)
+    torch.manual_seed(seed)  # the controller samples its actions: the same seed, the same episodes
     td = rollout_episodes(env, agent.eval_policy, cfg.max_steps)
     return td, RolloutInfo(MAZE_ENV_ID, "absolute", has_success=True, source=str(run_dir))
 

@@ -55,6 +55,8 @@ def test_wandb_offline_run_and_eval_and_plot(tmp_path, capsys):
     assert main(["eval", str(run_dir), "--episodes", "4"]) == 0
     out = capsys.readouterr().out
     assert "eval_reward:" in out and "eval_success:" in out
+    assert main(["eval", str(run_dir), "--episodes", "4"]) == 0
+    assert capsys.readouterr().out == out  # seeded: the same figures every time
     assert main(["plot", str(run_dir), "--out", str(tmp_path / "plots")]) == 0
     assert (tmp_path / "plots" / "curves.png").stat().st_size > 5000
 

@@ -96,6 +96,11 @@ def test_cli_extracts_from_a_run(tmp_path, capsys, monkeypatch):
     )
     td, info = maze.rollout_run(run_dir, episodes=3)  # the run's own agent, from its checkpoint
     assert td.shape == (3, 200) and info.env_id == MAZE_ENV_ID and info.source == str(run_dir)
+    torch.rand(5)  # whatever the global RNG did in between, the same seed gives the same episodes
+    again, _ = maze.rollout_run(run_dir, episodes=3)
+    assert torch.equal(again["action"], td["action"]) and torch.equal(again["observation"], td["observation"])
+    other, _ = maze.rollout_run(run_dir, episodes=3, seed=7)
+    assert not torch.equal(other["observation"], td["observation"])
     assert {"observation", "subgoal", "action"} <= set(td.keys())
     capsys.readouterr()
     # the tiny agent does not reach the goal: one line, exit code 2
