@@ -60,7 +60,7 @@ class Config:
     recipe: str = RECIPE
     algo: str = "rbrs"  # hrl0 | hrac | hrl_rs | rbrs
     seed: int = 0
-    frames: int = 600_000  # env steps incl. adjacency pre-training (seed 0, CPU: the goal at ≈560k)
+    frames: int = 600_000  # env steps incl. adjacency pre-training (seed 0, CPU: the goal from 310k on)
     demo: str | None = "maze_q4"  # a shipped name (maze_q3|maze_q4|maze_q5) or a path; None for hrl0/hrac
     device: str = "auto"
     logger: str = "wandb"  # wandb (offline) | csv | none
