@@ -238,7 +238,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.set_defaults(fn=cmd_plot)
     d = sub.add_parser("demo", help="make, import or show demonstrations")
     dsub = d.add_subparsers(dest="demo_cmd", required=True)
-    mk = dsub.add_parser("make", help="hrlfd demo make maze quality=4 [seed=0] [out=PATH]")
+    mk = dsub.add_parser(
+        "make", help=f"hrlfd demo make {'|'.join(DEMO_MAKERS)} quality=Q [seed=0] [out=PATH]"
+    )
     mk.add_argument("task")
     mk.add_argument("options", nargs="*")
     im = dsub.add_parser("import", help="import the authors' three-file NumPy format")
