@@ -27,3 +27,14 @@ os.environ.setdefault("WANDB_SILENT", "true")
 def _one_thread():
     torch.set_num_threads(1)
     torch.manual_seed(0)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _demo_registry_left_as_found():
+    """Validators a test module registers (Ant, Meta-World) must not leak into other modules' registry checks."""
+    from hrlfd.data.demo import ENV_VALIDATORS
+
+    saved = dict(ENV_VALIDATORS)
+    yield
+    ENV_VALIDATORS.clear()
+    ENV_VALIDATORS.update(saved)

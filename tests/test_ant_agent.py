@@ -15,7 +15,7 @@ from torch import nn
 
 from hrlfd.config import parse_config
 from hrlfd.data.ant_demos import demo_from_trajectory, hindsight_subgoals, register_ant_validators
-from hrlfd.data.demo import ENV_VALIDATORS, load_demo, save_demo
+from hrlfd.data.demo import load_demo, save_demo
 from hrlfd.envs.ant_batch import AntGatherBatchEnv, AntMazeBatchEnv
 from hrlfd.envs.ant_gather import ANT_GATHER_ENV_ID
 from hrlfd.envs.ant_maze import ANT_MAZE_ENV_ID
@@ -31,15 +31,6 @@ from hrlfd.runs import load_config
 @pytest.fixture(autouse=True)
 def _one_thread():
     torch.set_num_threads(1)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _demo_registry_left_as_found():
-    """The Ant validators this module registers must not leak into other test modules' registry checks."""
-    saved = dict(ENV_VALIDATORS)
-    yield
-    ENV_VALIDATORS.clear()
-    ENV_VALIDATORS.update(saved)
 
 
 # ---------------------------------------------------------------------------------------------- correction

@@ -14,7 +14,7 @@ from torchrl.envs import check_env_specs
 
 from hrlfd.config import parse_config
 from hrlfd.data.ant_demos import hindsight_subgoals
-from hrlfd.data.demo import ENV_VALIDATORS, DemoError, Demonstration, load_demo, save_demo, validate_demo
+from hrlfd.data.demo import DemoError, Demonstration, load_demo, save_demo, validate_demo
 from hrlfd.data.metaworld_demos import METAWORLD_DEMO_ENV_IDS, make_demo, make_metaworld_demo
 from hrlfd.envs.metaworld_batch import MetaWorldBatchEnv
 from hrlfd.runs import load_config
@@ -25,15 +25,6 @@ RECIPES = {"door_open": door_open, "drawer_open": drawer_open}
 @pytest.fixture(autouse=True)
 def _one_thread():
     torch.set_num_threads(1)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _demo_registry_left_as_found():
-    """The Meta-World validators registered here must not leak into other test modules' registry checks."""
-    saved = dict(ENV_VALIDATORS)
-    yield
-    ENV_VALIDATORS.clear()
-    ENV_VALIDATORS.update(saved)
 
 
 # ---------------------------------------------------------------------------------------------- batched env
