@@ -40,8 +40,6 @@ from torchrl.modules import AdditiveGaussianModule
 
 from hrlfd.checkpoint import (
     checkpoint_path,
-    load_collector_state,
-    set_rng_state,
 )
 from hrlfd.config import apply_algo_preset, require, require_ranges, require_run_keys
 from hrlfd.data.adjacency import AdjacencyGraph
@@ -624,16 +622,12 @@ class AntTrainer(ResumableTrainer):
         """The run's collector; ``saved`` continues the one of a checkpoint (exactly in this process; with
         workers the in-flight episodes restart on fresh env seeds)."""
         cfg = self.cfg
-        total, seed = cfg.frames, cfg.seed
-        exact = saved is not None and saved.get("exact")
-        if saved is not None and not exact:
-            total, seed = cfg.frames - self.frames, cfg.seed + self.frames
-        env_fn = functools.partial(make_env, cfg, cfg.num_envs, seed)
-        collector = make_collector(cfg, env_fn, self.agent.policy, total, self.device, seed)
-        if exact:
-            load_collector_state(collector, saved)
-            set_rng_state(saved["rng"])  # building a collector runs the policy once (draws from the RNG)
-        return collector
+
+        def build(total: int, seed: int):
+            env_fn = functools.partial(make_env, cfg, cfg.num_envs, seed)
+            return make_collector(cfg, env_fn, self.agent.policy, total, self.device, seed)
+
+        return self.resumed_collector(build, cfg.frames, cfg.seed, self.frames, saved)
 
     def run_eval(self) -> None:
         cfg = self.cfg

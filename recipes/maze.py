@@ -27,8 +27,6 @@ from torchrl.modules import ProbabilisticActor, ValueOperator
 
 from hrlfd.checkpoint import (
     checkpoint_path,
-    load_collector_state,
-    set_rng_state,
 )
 from hrlfd.config import apply_algo_preset, require, require_ranges, require_run_keys
 from hrlfd.data.adjacency import AdjacencyGraph
@@ -485,17 +483,14 @@ class MazeTrainer(ResumableTrainer):
     def _collector(self, pretrain: bool, total: int, seed: int, saved: dict | None):
         """The phase's TorchRL collector; ``saved`` continues the one of a checkpoint."""
         cfg = self.cfg
-        done = self.frames - self.phase_start
-        exact = saved is not None and saved.get("exact")
-        if saved is not None and not exact:  # multi-process: in-flight episodes restart, fresh env seeds
-            total, seed = total - done, seed + done
-        env_fn = functools.partial(make_env, cfg, cfg.num_envs, seed, pretrain=pretrain, device=self.device)
-        collector = make_collector(cfg, env_fn, self.agent.policy, total, seed)
-        if exact:
-            load_collector_state(collector, saved)
-            # building a collector runs the policy once (spec inference), which draws from the global RNG
-            set_rng_state(saved["rng"])
-        return collector
+
+        def build(total: int, seed: int):
+            env_fn = functools.partial(
+                make_env, cfg, cfg.num_envs, seed, pretrain=pretrain, device=self.device
+            )
+            return make_collector(cfg, env_fn, self.agent.policy, total, seed)
+
+        return self.resumed_collector(build, total, seed, self.frames - self.phase_start, saved)
 
     def run_eval(self) -> None:
         cfg, agent = self.cfg, self.agent

@@ -20,6 +20,7 @@ from torchrl.envs import EnvBase
 from hrlfd.checkpoint import (
     collector_state,
     env_runtime_state,
+    load_collector_state,
     load_env_runtime_state,
     rng_state,
     save_checkpoint,
@@ -307,6 +308,23 @@ class ResumableTrainer:
 
     def _run(self, saved: dict | None) -> None:
         raise NotImplementedError
+
+    def resumed_collector(self, build, total: int, seed: int, done: int, saved: dict | None):
+        """The collector ``build(total, seed)`` returns, continuing ``saved`` (a checkpoint's ``collector`` entry).
+
+        An exact entry (single process) restores the collector's carrier and env state, then the RNG state of the
+        checkpoint, because building a collector runs the policy once (spec inference) and draws from the global
+        RNG. An inexact one (worker processes, or an extended run) restarts the in-flight episodes: the remaining
+        ``total − done`` frames on env seeds ``seed + done``, so no seed is reused.
+        """
+        exact = saved is not None and saved.get("exact")
+        if saved is not None and not exact:
+            total, seed = total - done, seed + done
+        collector = build(total, seed)
+        if exact:
+            load_collector_state(collector, saved)
+            set_rng_state(saved["rng"])
+        return collector
 
     def extend_from(self, state: dict) -> None:
         """Turn the final ``state`` of a finished run into a resume point for more frames (``cfg.frames``): back
