@@ -167,7 +167,7 @@ def main() -> None:
             f"{(min(stable) if stable else math.nan):.2f} | "
             f"{mean_t95(finals)} | [{min(finals):.2f}, {max(finals):.2f}] | "
             f"{(statistics.mean(steps) if steps else math.nan):.1f} | {demo_steps(qualities[g])} | "
-            f"{max(r['peak_rss_mb'] for r in rs):.0f} |"
+            f"{max((r['peak_rss_mb'] for r in rs if not math.isnan(r['peak_rss_mb'])), default=math.nan):.0f} |"
         )
     table = "\n".join(lines)
     print(table)
