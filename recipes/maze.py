@@ -25,9 +25,7 @@ from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 
-from hrlfd.checkpoint import (
-    checkpoint_path,
-)
+from hrlfd.checkpoint import checkpoint_path
 from hrlfd.config import apply_algo_preset, require, require_ranges, require_run_keys
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, all_pairs_adjacent, free_cells
@@ -41,9 +39,7 @@ from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, 
 from hrlfd.modules.similarity import SimilarityPotential
 from hrlfd.numerics import check_grads, check_loss, check_params
 from hrlfd.run_logging import LOGGERS
-from hrlfd.runs import (
-    DEVICES,
-)
+from hrlfd.runs import DEVICES
 from hrlfd.training import ResumableTrainer, adam, run_training, train_adjacency
 from hrlfd.training import make_collector as make_loop_collector
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
