@@ -13,7 +13,7 @@ import os
 import numpy as np
 import torch
 
-from hrlfd.data.demo import ENV_VALIDATORS, DemoError, Demonstration, _err, _first_bad, _load_npy
+from hrlfd.data.demo import ENV_VALIDATORS, DemoError, Demonstration, _load_npy, check_continuous_layout
 from hrlfd.envs.ant_gather import ANT_GATHER_ENV_ID, ANT_GATHER_OBS_DIM
 from hrlfd.envs.ant_maze import ANT_MAZE_ENV_ID, ANT_MAZE_OBS_DIM
 from hrlfd.envs.ant_model import CTRL_LIMIT, N_ACTUATORS
@@ -23,22 +23,15 @@ ANT_OBS_DIMS = {ANT_MAZE_ENV_ID: ANT_MAZE_OBS_DIM, ANT_GATHER_ENV_ID: ANT_GATHER
 
 def _validate_ant(demo: Demonstration, source: str) -> None:
     """Ant checks: state width of the task, relative 2-d subgoals, (T, 8) float actions within ±30."""
-    dim = ANT_OBS_DIMS[demo.env_id]
-    if demo.states.shape[1] != dim:
-        raise _err(source, f"states must have {dim} dims for '{demo.env_id}', got {demo.states.shape[1]}")
-    if demo.subgoals.shape[1] != 2:
-        raise _err(
-            source, f"subgoals must have 2 dims (x, y) for '{demo.env_id}', got {demo.subgoals.shape[1]}"
-        )
-    if demo.subgoal_kind != "relative":
-        raise _err(source, f"subgoals must be relative for '{demo.env_id}', got {demo.subgoal_kind!r}")
-    a = demo.actions
-    if a is not None:
-        if a.dtype != torch.float32 or a.dim() != 2 or a.shape[1] != N_ACTUATORS:
-            raise _err(source, f"actions must be float32 (T, {N_ACTUATORS}), got {a.dtype} {tuple(a.shape)}")
-        out = a.abs() > CTRL_LIMIT + 1e-4
-        if out.any():
-            raise _err(source, f"action at step {_first_bad(out)} is outside ±{CTRL_LIMIT:g}")
+    check_continuous_layout(
+        demo,
+        source,
+        state_dim=ANT_OBS_DIMS[demo.env_id],
+        goal_names="x, y",
+        action_dim=N_ACTUATORS,
+        action_limit=CTRL_LIMIT,
+        action_tol=1e-4,
+    )
 
 
 def register_ant_validators() -> None:

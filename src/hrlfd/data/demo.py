@@ -89,6 +89,39 @@ def _first_bad(mask: torch.Tensor) -> int:
     return int(rows.nonzero()[0, 0])
 
 
+def check_continuous_layout(
+    demo: Demonstration,
+    source: str,
+    *,
+    state_dim: int,
+    goal_names: str,
+    action_dim: int,
+    action_limit: float,
+    action_tol: float,
+) -> None:
+    """The checks every continuous task's validator shares: ``state_dim``-wide states, relative subgoals with one
+    dim per name in ``goal_names`` (e.g. ``"x, y"``), and — if the demo has actions — float32 ``(T, action_dim)``
+    actions within ±``action_limit`` (+``action_tol``)."""
+    env_id = demo.env_id
+    if demo.states.shape[1] != state_dim:
+        raise _err(source, f"states must have {state_dim} dims for '{env_id}', got {demo.states.shape[1]}")
+    goal_dim = len(goal_names.split(","))
+    if demo.subgoals.shape[1] != goal_dim:
+        raise _err(
+            source,
+            f"subgoals must have {goal_dim} dims ({goal_names}) for '{env_id}', got {demo.subgoals.shape[1]}",
+        )
+    if demo.subgoal_kind != "relative":
+        raise _err(source, f"subgoals must be relative for '{env_id}', got {demo.subgoal_kind!r}")
+    a = demo.actions
+    if a is not None:
+        if a.dtype != torch.float32 or a.dim() != 2 or a.shape[1] != action_dim:
+            raise _err(source, f"actions must be float32 (T, {action_dim}), got {a.dtype} {tuple(a.shape)}")
+        out = a.abs() > action_limit + action_tol
+        if out.any():
+            raise _err(source, f"action at step {_first_bad(out)} is outside ±{action_limit:g}")
+
+
 def _check_finite(name: str, x: torch.Tensor, source: str) -> None:
     if x.is_floating_point():
         nan = torch.isnan(x)

@@ -29,7 +29,14 @@ import numpy as np
 import torch
 
 from hrlfd.data.ant_demos import hindsight_subgoals
-from hrlfd.data.demo import ENV_VALIDATORS, DemoError, Demonstration, _err, _first_bad
+from hrlfd.data.demo import (
+    ENV_VALIDATORS,
+    DemoError,
+    Demonstration,
+    _err,
+    _first_bad,
+    check_continuous_layout,
+)
 from hrlfd.envs.metaworld_env import (
     ACTION_DIM,
     MAX_PATH_LENGTH,
@@ -60,15 +67,15 @@ WORKSPACE_SLACK = 0.05
 def _validate_metaworld(demo: Demonstration, source: str) -> None:
     """Meta-World checks: (T, 39) states with the hand in the workspace, relative 3-d subgoals, (T, 4) actions in ±1."""
     task = _TASK_OF_ENV_ID[demo.env_id]
-    if demo.states.shape[1] != OBS_DIM:
-        raise _err(source, f"states must have {OBS_DIM} dims for '{demo.env_id}', got {demo.states.shape[1]}")
-    if demo.subgoals.shape[1] != 3:
-        raise _err(
-            source,
-            f"subgoals must have 3 dims (hand x, y, z) for '{demo.env_id}', got {demo.subgoals.shape[1]}",
-        )
-    if demo.subgoal_kind != "relative":
-        raise _err(source, f"subgoals must be relative for '{demo.env_id}', got {demo.subgoal_kind!r}")
+    check_continuous_layout(
+        demo,
+        source,
+        state_dim=OBS_DIM,
+        goal_names="hand x, y, z",
+        action_dim=ACTION_DIM,
+        action_limit=1.0,
+        action_tol=1e-6,
+    )
     low, high = hand_workspace(task)
     hand = demo.states[:, :3]
     out = (hand < low - WORKSPACE_SLACK) | (hand > high + WORKSPACE_SLACK)
@@ -79,13 +86,6 @@ def _validate_metaworld(demo: Demonstration, source: str) -> None:
     too_far = demo.subgoals.abs() > extent
     if too_far.any():
         raise _err(source, f"subgoal at step {_first_bad(too_far)} is larger than the workspace")
-    a = demo.actions
-    if a is not None:
-        if a.dtype != torch.float32 or a.dim() != 2 or a.shape[1] != ACTION_DIM:
-            raise _err(source, f"actions must be float32 (T, {ACTION_DIM}), got {a.dtype} {tuple(a.shape)}")
-        bad = a.abs() > 1.0 + 1e-6
-        if bad.any():
-            raise _err(source, f"action at step {_first_bad(bad)} is outside ±1")
 
 
 def register_metaworld_validators() -> None:
