@@ -202,6 +202,7 @@ class AntConfig:
     adj_margin_pos: float = 1.0
     adj_margin_neg: float = 1.2
     adj_capacity: int = 1500
+    adj_max_pairs: int | None = None  # pairs per ψ epoch (None: all of them, HRAC)
     adj_demo_trajectory: bool = True  # the demo's own trajectory labels k-step adjacency too (when used)
     hidden: int = 300
     # evaluation
@@ -307,6 +308,10 @@ class AntConfig:
         require(self.man_candidates >= 0, f"man_candidates must be ≥ 0, got {self.man_candidates}")
         require(self.learning_starts >= 0, "learning_starts must be ≥ 0")
         require(self.adj_retrain_frames >= 0 and self.adj_epochs >= 0, "adjacency schedule must be ≥ 0")
+        require(
+            self.adj_max_pairs is None or self.adj_max_pairs >= 1,
+            f"adj_max_pairs must be ≥ 1 (or null: every pair), got {self.adj_max_pairs}",
+        )
         require_run_keys(self, LOGGERS, DEVICES)
         if self.uses_demo:
             require(self.demo is not None, f"algo={self.algo} uses the demonstration: set demo=<path>")
@@ -701,14 +706,20 @@ class AntTrainer(ResumableTrainer):
                 self.next_eval += cfg.eval_every
 
     def _train_adjacency(self, where: str) -> None:
-        """A ψ round on all labelled cell pairs (HRAC: when the trajectory buffer is full); none while fewer than
+        """A ψ round on the labelled cell pairs (``adj_max_pairs`` per epoch; HRAC: all, when the trajectory buffer is full); none while fewer than
         two cells were visited (no pair to learn from)."""
         cfg = self.cfg
         if len(self.graph) < 2:
             self.graph.states_since_training = 0
             return
         loss = train_adjacency(
-            self.losses, self.opts["adjacency"], self.graph, cfg.adj_epochs, cfg.adj_batch, self.device
+            self.losses,
+            self.opts["adjacency"],
+            self.graph,
+            cfg.adj_epochs,
+            cfg.adj_batch,
+            self.device,
+            max_pairs=cfg.adj_max_pairs,
         )
         self.means.add({"loss_adjacency": check_loss("loss_adjacency", loss, f"{where} (ψ training)")})
 

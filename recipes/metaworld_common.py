@@ -12,7 +12,9 @@ is the Ant agent as it is):
 * the manager sees the full 39-d observation (the task goal is observable in MT1, obs[36:39]); the controller sees
   (s, g) with nothing masked; its actions are Meta-World's 4 in [−1, 1];
 * intrinsic reward −100 · ‖φ(s) + g − φ(s')‖ (centimetres), manager reward 0.1 · Σ r_env over the segment;
-* the adjacency graph on 2 cm hand cells (ψ reads φ / 2 cm), the similarity kernels in metres and action units;
+* the adjacency graph on 2 cm hand cells (ψ reads φ / 2 cm), each ψ epoch on a fresh sample of 131 072 cell pairs
+  (``adj_max_pairs``; the visited 3-D cells soon fill HRAC's 1500-cell capacity, and all 1.1M pairs would take
+  ≈ 8 min per round); the similarity kernels in metres and action units;
 * success from the env's ``("next", "success")``: the evaluation env stops an episode at its first success, so
   ``eval_success`` is the success rate over ``eval_episodes`` = 50 held-out variations (``seed + 1000 + i``).
 
@@ -149,6 +151,8 @@ class MetaWorldConfig(AntConfig):
     sim_sigma_g: float = 0.02  # metres, on the relative subgoal
     sim_sigma_a: float = 0.5  # on the ±1 actions
     checkpoint_every: int = 5_000
+    # ψ on 2 cm cells of a 3-D workspace fills HRAC's 1500-cell capacity (1.1M pairs): sample pairs per epoch
+    adj_max_pairs: int | None = 131_072
     # videos: one evaluation episode per evaluation, rendered offscreen (MUJOCO_GL=egl), GIF + W&B
     video: bool = False
     video_camera: str = "corner"  # a Meta-World camera: corner, corner2, corner3, topview, behindGripper, …

@@ -30,24 +30,32 @@ from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.numerics import NonFiniteError, check_params
 
 
-def train_adjacency(losses, opt, graph: AdjacencyGraph, epochs: int, batch_size: int, device) -> float:
-    """``epochs`` passes of the contrastive loss over all labelled cell pairs; returns the last epoch's mean."""
+def train_adjacency(
+    losses, opt, graph: AdjacencyGraph, epochs: int, batch_size: int, device, max_pairs: int | None = None
+) -> float:
+    """``epochs`` passes of the contrastive loss over the labelled cell pairs; returns the last epoch's mean.
+
+    Every pair in every epoch (HRAC) by default; with ``max_pairs``, each epoch takes a fresh uniform sample of
+    that many pairs without replacement (for 3-D goal spaces, where n cells give n(n−1)/2 pairs: 1.1M at HRAC's
+    1500-cell capacity, ≈ 8 minutes per round on one core).
+    """
     pairs = graph.pairs().to(device)
     a, b, label = pairs["cell_a"], pairs["cell_b"], pairs["label"]
     n = label.shape[0]
     if n == 0:
         return float("nan")
+    per_epoch = n if max_pairs is None else min(n, max_pairs)
     for _ in range(epochs):
-        perm = torch.randperm(n, device=device)
+        perm = torch.randperm(n, device=device)[:per_epoch]
         total = torch.zeros((), device=device)
-        for start in range(0, n, batch_size):
+        for start in range(0, per_epoch, batch_size):
             idx = perm[start : start + batch_size]
             loss, _ = losses.adjacency.contrastive(a[idx], b[idx], label[idx])
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             total += loss.detach()
-    mean = total.item() / math.ceil(n / batch_size)
+    mean = total.item() / math.ceil(per_epoch / batch_size)
     graph.states_since_training = 0
     return mean
 
