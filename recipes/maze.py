@@ -432,6 +432,11 @@ def train(cfg: Config, resume: bool = False) -> Path:
     return run_training(cfg, resume, MazeTrainer, lambda path: load_demo(path, env_id=MAZE_ENV_ID), cfg.demo)
 
 
+def _visit_frames(at: float, state: dict) -> int:
+    """Frames of a stored visit entry; checkpoints before 0.1.0's release stored fractions (floats ≤ 1) of the run."""
+    return round(at * state["config"]["frames"]) if isinstance(at, float) and at <= 1.0 else int(at)
+
+
 class MazeTrainer(ResumableTrainer):
     """The training loop as an object whose whole state fits in a checkpoint.
 
@@ -457,7 +462,7 @@ class MazeTrainer(ResumableTrainer):
         self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
         self._init_loop_state("pretrain")
         self.phase_start, self.n_man_updates = 0, 0
-        self.visits: list[tuple[float, torch.Tensor]] = []
+        self.visits: list[tuple[int, torch.Tensor]] = []  # (frames, visit counts) at every evaluation
 
     # ------------------------------------------------------------------ state
     def buffers(self) -> dict[str, TensorDictReplayBuffer]:
@@ -468,12 +473,7 @@ class MazeTrainer(ResumableTrainer):
 
     def load_extra_state(self, state: dict) -> None:
         self.phase_start, self.n_man_updates = state["phase_start"], state["n_man_updates"]
-        self.visits = state["visits"]
-
-    def extend_from(self, state: dict) -> None:
-        super().extend_from(state)
-        scale = state["config"]["frames"] / self.cfg.frames  # visits are stored at fractions of the run
-        state["visits"] = [(f * scale, counts) for f, counts in state["visits"]]
+        self.visits = [(_visit_frames(at, state), counts) for at, counts in state["visits"]]
 
     # ------------------------------------------------------------------ pieces
     def _collector(self, pretrain: bool, total: int, seed: int, saved: dict | None):
@@ -510,7 +510,7 @@ class MazeTrainer(ResumableTrainer):
         counts = torch.zeros(MAZE_SHAPE)
         cells = res.paths[res.mask].round().long()
         counts.index_put_((cells[:, 0], cells[:, 1]), torch.ones(len(cells)), accumulate=True)
-        self.visits.append((self.frames / cfg.frames, counts))
+        self.visits.append((self.frames, counts))
         self.last_eval = {"paths": res.paths, "mask": res.mask}
         if self.bar is not None:
             self.bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{row['frames'] / wall:.0f}")
@@ -603,7 +603,7 @@ class MazeTrainer(ResumableTrainer):
 
         # artefacts
         marks = [0.0, 0.5, 1.0]
-        picked = [min(self.visits, key=lambda v: abs(v[0] - f))[1] for f in marks]
+        picked = [min(self.visits, key=lambda v: abs(v[0] / cfg.frames - f))[1] for f in marks]
         torch.save({"fractions": marks, "counts": torch.stack(picked)}, self.run_dir / "visits.pt")
         torch.save(self.last_eval, self.run_dir / "eval_paths.pt")
         plot_single_curve(self.run_dir)
