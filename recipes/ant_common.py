@@ -500,6 +500,14 @@ LOW_LEVEL_KEYS = [
 ]
 
 
+def segment_end_miss(batch: TensorDict, scale: float) -> torch.Tensor:
+    r"""How far each finished segment ended from the manager's target, in goal units:
+    :math:`\lVert \phi(s_{kt}) + g_{kt} - \phi(s_{k(t+1)}) \rVert` = −r^l / scale at the steps that close a
+    segment (``("next", "replan")``: every k-th step and the episode's last). A diagnostic of the controller."""
+    end = batch["next", "replan"].reshape(-1)
+    return -batch["next", "intrinsic_reward"].reshape(-1)[end] / scale
+
+
 def low_level_transitions(batch: TensorDict) -> TensorDict:
     """Every row of a collector batch as a controller transition (s, g, a, r^l, s', g', flags), flattened."""
     return batch.select(*LOW_LEVEL_KEYS).reshape(-1)
@@ -687,6 +695,9 @@ class AntTrainer(ResumableTrainer):
         done = batch["next", "done"].squeeze(-1)
         if done.any():
             self.means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
+        miss = segment_end_miss(batch, cfg.ctrl_rew_scale)
+        if miss.numel():
+            self.means.add({"subgoal_miss": miss.mean().item()})
         where = f"frame {self.frames}"
         start = cfg.learning_starts
         for _ in range(n_updates(before, self.frames, start, cfg.ctrl_updates_per_frame)):

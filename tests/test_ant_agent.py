@@ -382,6 +382,7 @@ def test_ant_maze_smoke_every_variant(tmp_path, maze_demo, algo):
             assert math.isfinite(float(r[name])), (name, r[name])
         assert float(r["eval_success"]) in (0.0, 0.5, 1.0)
         assert int(r["hl_buffer"]) > 0 and int(r["ll_buffer"]) > 0
+        assert 0.0 < float(r["subgoal_miss"]) < 30.0  # ±10 subgoals: a miss beyond 30 units would be a bug
     potential = [float(r["demo_potential"]) for r in got]
     if algo in ("hrl_rs", "rbrs"):
         assert min(potential) > 0 and (run_dir / "demo.pt").is_file()
@@ -484,3 +485,11 @@ def test_ant_maze_trains_with_two_collector_workers(tmp_path):
     assert [int(r["frames"]) for r in got] == [200, 400]
     assert all(math.isfinite(float(r[n])) for r in got for n in LOSSES)
     assert int(got[-1]["hl_buffer"]) > 0 and int(got[-1]["ll_buffer"]) == 400
+
+
+def test_segment_end_miss_reads_the_closing_steps_only():
+    """−r^l / scale where ``("next", "replan")`` closes a segment; other steps are left out."""
+    reward = -torch.tensor([[[4.0], [2.0], [1.0], [6.0]], [[3.0], [5.0], [0.5], [8.0]]])
+    replan = torch.tensor([[[False], [True], [False], [True]], [[False], [False], [False], [True]]])
+    batch = TensorDict({"next": {"intrinsic_reward": reward, "replan": replan}}, batch_size=[2, 4])
+    assert ant_common.segment_end_miss(batch, scale=2.0).tolist() == [1.0, 3.0, 4.0]
