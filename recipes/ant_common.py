@@ -53,7 +53,7 @@ from hrlfd.losses.manager import ManagerLoss
 from hrlfd.modules.correction import off_policy_subgoal_correction
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.masking import MaskedObservation
-from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
+from hrlfd.modules.networks import AdjacencyNetwork, DividedInput, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
 from hrlfd.numerics import check_grads, check_loss, check_params
 from hrlfd.run_logging import LOGGERS
@@ -203,6 +203,7 @@ class AntConfig:
     adj_margin_neg: float = 1.2
     adj_capacity: int = 1500
     adj_max_pairs: int | None = None  # pairs per ψ epoch (None: all of them, HRAC)
+    subgoal_input_norm: bool = False  # networks read g/σ instead of g (False: raw, as HRAC)
     adj_demo_trajectory: bool = True  # the demo's own trajectory labels k-step adjacency too (when used)
     hidden: int = 300
     # evaluation
@@ -345,12 +346,19 @@ def make_agent(cfg: AntConfig, device: torch.device) -> SimpleNamespace:
     manager = TensorDictModule(
         ScaledSquash(mlp(man_in, d, h), -s, s, "tanh"), in_keys=task.manager_keys, out_keys=["action"]
     )
-    man_critics = [mlp(man_in + d, 1, h) for _ in range(2)]
+
+    def goal_input(net: torch.nn.Module, index: int) -> torch.nn.Module:
+        """The subgoal input at ``index`` as g/σ when ``subgoal_input_norm`` (Meta-World), raw as HRAC else."""
+        return DividedInput(net, index, s) if cfg.subgoal_input_norm else net
+
+    man_critics = [goal_input(mlp(man_in + d, 1, h), len(task.manager_keys)) for _ in range(2)]
     masked = task.n_masked
     ctrl_actor = MaskedObservation(
-        ScaledSquash(mlp(task.obs_dim + d, n_act, h), -a_max, a_max, "tanh"), masked
+        goal_input(ScaledSquash(mlp(task.obs_dim + d, n_act, h), -a_max, a_max, "tanh"), 1), masked
     )
-    ctrl_critics = [MaskedObservation(mlp(task.obs_dim + d + n_act, 1, h), masked) for _ in range(2)]
+    ctrl_critics = [
+        MaskedObservation(goal_input(mlp(task.obs_dim + d + n_act, 1, h), 1), masked) for _ in range(2)
+    ]
     controller = TensorDictModule(ctrl_actor, in_keys=["observation", "subgoal"], out_keys=["action"])
     action_spec = Bounded(low=-a_max, high=a_max, shape=(n_act,))
     noise = AdditiveGaussianModule(

@@ -10,7 +10,9 @@ is the Ant agent as it is):
   ``action_scale`` = 1 cm per axis and step, so σ is what k steps can reach, and it fits the workspace
   (:data:`hrlfd.envs.metaworld_env.HAND_WORKSPACE`);
 * the manager sees the full 39-d observation (the task goal is observable in MT1, obs[36:39]); the controller sees
-  (s, g) with nothing masked; its actions are Meta-World's 4 in [−1, 1];
+  (s, g) with nothing masked; its actions are Meta-World's 4 in [−1, 1]; the subgoal enters the controller and the
+  manager's critics as g/σ (``subgoal_input_norm``): in metres it would be ~0.01 beside a state of order 0.1–1, and
+  with it raw, a 140k-frame drawer run's controller ended its segments 1.2 cm from 1.3 cm targets (it barely moved);
 * intrinsic reward −100 · ‖φ(s) + g − φ(s')‖ (centimetres), manager reward 0.1 · Σ r_env over the segment;
 * the adjacency graph on 2 cm hand cells (ψ reads φ / 2 cm), each ψ epoch on a fresh sample of 131 072 cell pairs
   (``adj_max_pairs``; the visited 3-D cells soon fill HRAC's 1500-cell capacity, and all 1.1M pairs would take
@@ -153,6 +155,8 @@ class MetaWorldConfig(AntConfig):
     checkpoint_every: int = 5_000
     # ψ on 2 cm cells of a 3-D workspace fills HRAC's 1500-cell capacity (1.1M pairs): sample pairs per epoch
     adj_max_pairs: int | None = 131_072
+    # subgoals of ≤ 5 cm in metres are ~0.01 beside the state: the controller and the manager's critics read g/σ
+    subgoal_input_norm: bool = True
     # videos: one evaluation episode per evaluation, rendered offscreen (MUJOCO_GL=egl), GIF + W&B
     video: bool = False
     video_camera: str = "corner"  # a Meta-World camera: corner, corner2, corner3, topview, behindGripper, …

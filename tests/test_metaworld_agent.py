@@ -133,6 +133,27 @@ def test_agent_on_hand_xyz_sees_the_full_state_and_fits_the_workspace():
     torch.testing.assert_close(agent.psi(s[:, :3]), agent.anet(s[:, :3] / 0.02))  # ψ on 2 cm cells
 
 
+def test_subgoals_enter_the_networks_divided_by_their_scale():
+    """g/σ reaches the controller's actor and critics and the manager's critics (Meta-World); HRAC's Ant: raw g."""
+    from hrlfd.recipes import ant_maze
+
+    from hrlfd.modules.networks import DividedInput
+
+    cfg = parse_config(door_open.Config, ["hidden=16", "device=cpu", "algo=hrac"])
+    agent = door_open.make_agent(cfg, torch.device("cpu"))
+    s, g, a = torch.randn(6, 39), 0.05 * torch.rand(6, 3) - 0.025, torch.rand(6, 4)
+    inner = agent.ctrl_actor.net
+    assert isinstance(inner, DividedInput)
+    torch.testing.assert_close(agent.ctrl_actor(s, g), inner.net(s, g / 0.05))
+    for critic in agent.ctrl_critics:
+        torch.testing.assert_close(critic(s, g, a), critic.net.net(s, g / 0.05, a))
+    for critic in agent.man_critics:
+        torch.testing.assert_close(critic(s, g), critic.net(s, g / 0.05))
+    ant = ant_maze.make_agent(parse_config(ant_maze.Config, ["hidden=16", "algo=hrac"]), torch.device("cpu"))
+    nets = [ant.ctrl_actor, *ant.ctrl_critics, *ant.man_critics]
+    assert not any(isinstance(m, DividedInput) for net in nets for m in net.modules())
+
+
 # ---------------------------------------------------------------------------------------------- recipes
 TINY = [
     "frames=150",

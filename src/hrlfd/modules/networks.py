@@ -39,6 +39,25 @@ class ScaledSquash(nn.Module):
         return (self.low + self.high) / 2 + (self.high - self.low) / 2 * torch.tanh(x)
 
 
+class DividedInput(nn.Module):
+    r"""``net(x_0, …, x_i / σ, …)``: the input at ``index`` divided by σ before ``net``.
+
+    For goal spaces in small units. Meta-World's hand subgoals are ≤ 5 cm, so g in metres reaches the first layer as
+    numbers ~0.01 beside a 39-d state of order 0.1–1, and the networks barely see it. Divided by the subgoal scale,
+    g ∈ [−1, 1]. HRAC's Ant subgoals (±10) need nothing of the kind.
+    """
+
+    def __init__(self, net: nn.Module, index: int, scale: torch.Tensor | float) -> None:
+        super().__init__()
+        self.net, self.index = net, index
+        self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        xs = list(inputs)
+        xs[self.index] = xs[self.index] / self.scale
+        return self.net(*xs)
+
+
 class AdjacencyNetwork(nn.Module):
     r"""HRAC's ANet ψ: goal space → embedding, :math:`\tilde d_{st}(a, b) \approx (k/\varepsilon_k)\lVert\psi(a)-\psi(b)\rVert`.
 
