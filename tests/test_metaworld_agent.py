@@ -137,13 +137,13 @@ def test_subgoals_enter_the_networks_divided_by_their_scale():
     """g/σ reaches the controller's actor and critics and the manager's critics (Meta-World); HRAC's Ant: raw g."""
     from hrlfd.recipes import ant_maze
 
-    from hrlfd.modules.networks import DividedInput
+    from hrlfd.modules.networks import ScaledInput
 
     cfg = parse_config(door_open.Config, ["hidden=16", "device=cpu", "algo=hrac"])
     agent = door_open.make_agent(cfg, torch.device("cpu"))
     s, g, a = torch.randn(6, 39), 0.05 * torch.rand(6, 3) - 0.025, torch.rand(6, 4)
     inner = agent.ctrl_actor.net
-    assert isinstance(inner, DividedInput)
+    assert isinstance(inner, ScaledInput)
     torch.testing.assert_close(agent.ctrl_actor(s, g), inner.net(s, g / 0.05))
     for critic in agent.ctrl_critics:
         torch.testing.assert_close(critic(s, g, a), critic.net.net(s, g / 0.05, a))
@@ -151,7 +151,7 @@ def test_subgoals_enter_the_networks_divided_by_their_scale():
         torch.testing.assert_close(critic(s, g), critic.net(s, g / 0.05))
     ant = ant_maze.make_agent(parse_config(ant_maze.Config, ["hidden=16", "algo=hrac"]), torch.device("cpu"))
     nets = [ant.ctrl_actor, *ant.ctrl_critics, *ant.man_critics]
-    assert not any(isinstance(m, DividedInput) for net in nets for m in net.modules())
+    assert not any(isinstance(m, ScaledInput) for net in nets for m in net.modules())
 
 
 # ---------------------------------------------------------------------------------------------- recipes

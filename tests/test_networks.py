@@ -18,6 +18,10 @@ def test_scaled_input_scales_and_offsets_the_goal():
     assert ScaledInput(_Cat(), 2.0, 1)(s, g).tolist() == [[2.0, 3.0, 6.0, 2.0]]
     with pytest.raises(ValueError):
         ScaledInput(_Cat(), 1.0, 1, goal_offset=True)
+    # first=1: only the subgoal of (s, g, a) is divided (Meta-World's g/σ)
+    assert ScaledInput(_Cat(), 2.0, 1, first=1)(s, g, a).tolist() == [[4.0, 6.0, 3.0, 1.0, 9.0]]
+    with pytest.raises(ValueError):
+        ScaledInput(_Cat(), 1.0, 2, goal_offset=True, first=1)
 
 
 def test_maze_agent_uses_raw_inputs_unless_asked():

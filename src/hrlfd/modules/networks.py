@@ -39,25 +39,6 @@ class ScaledSquash(nn.Module):
         return (self.low + self.high) / 2 + (self.high - self.low) / 2 * torch.tanh(x)
 
 
-class DividedInput(nn.Module):
-    r"""``net(x_0, …, x_i / σ, …)``: the input at ``index`` divided by σ before ``net``.
-
-    For goal spaces in small units. Meta-World's hand subgoals are ≤ 5 cm, so g in metres reaches the first layer as
-    numbers ~0.01 beside a 39-d state of order 0.1–1, and the networks barely see it. Divided by the subgoal scale,
-    g ∈ [−1, 1]. HRAC's Ant subgoals (±10) need nothing of the kind.
-    """
-
-    def __init__(self, net: nn.Module, index: int, scale: torch.Tensor | float) -> None:
-        super().__init__()
-        self.net, self.index = net, index
-        self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
-
-    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        xs = list(inputs)
-        xs[self.index] = xs[self.index] / self.scale
-        return self.net(*xs)
-
-
 class AdjacencyNetwork(nn.Module):
     r"""HRAC's ANet ψ: goal space → embedding, :math:`\tilde d_{st}(a, b) \approx (k/\varepsilon_k)\lVert\psi(a)-\psi(b)\rVert`.
 
@@ -75,24 +56,34 @@ class AdjacencyNetwork(nn.Module):
 
 
 class ScaledInput(nn.Module):
-    r"""``net(x₁/σ, …, x_n/σ, rest…)``; with ``goal_offset`` the second input g becomes g − φ(x₁) first.
+    r"""``net(…, x_f/σ, …, x_{f+n−1}/σ, rest…)``: the ``n_scaled`` inputs from index ``first`` (default 0) divided
+    by σ; with ``goal_offset`` the second input g becomes g − φ(x₁) first.
 
     A representation option on top of HRAC's raw-coordinate networks: σ keeps coordinates near unit scale, and the
-    goal offset lets the controller see where its absolute subgoal lies relative to itself.
+    goal offset lets the controller see where its absolute subgoal lies relative to itself. With ``first=1`` it
+    scales only the subgoal of ``(s, g[, a])``: Meta-World's hand subgoals are ≤ 5 cm, so g in metres reaches the
+    first layer as numbers ~0.01 beside a 39-d state of order 0.1–1, and g/σ ∈ [−1, 1] is what the networks see.
     """
 
     def __init__(
-        self, net: nn.Module, scale: torch.Tensor | float, n_scaled: int, *, goal_offset: bool = False
+        self,
+        net: nn.Module,
+        scale: torch.Tensor | float,
+        n_scaled: int,
+        *,
+        goal_offset: bool = False,
+        first: int = 0,
     ) -> None:
         super().__init__()
-        if goal_offset and n_scaled < 2:
+        if goal_offset and (n_scaled < 2 or first != 0):
             raise ValueError("goal_offset needs the (observation, subgoal) inputs to be scaled")
-        self.net, self.n_scaled, self.goal_offset = net, n_scaled, goal_offset
+        self.net, self.n_scaled, self.goal_offset, self.first = net, n_scaled, goal_offset, first
         self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
         xs = list(inputs)
         if self.goal_offset:
             xs[1] = xs[1] - xs[0][..., : xs[1].shape[-1]]
-        xs[: self.n_scaled] = [x.float() / self.scale for x in xs[: self.n_scaled]]
+        lo, hi = self.first, self.first + self.n_scaled
+        xs[lo:hi] = [x.float() / self.scale for x in xs[lo:hi]]
         return self.net(*xs)
