@@ -53,7 +53,7 @@ from hrlfd.losses.manager import ManagerLoss
 from hrlfd.modules.correction import off_policy_subgoal_correction
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.masking import MaskedObservation
-from hrlfd.modules.networks import AdjacencyNetwork, DividedInput, ScaledInput, ScaledSquash, mlp
+from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
 from hrlfd.numerics import check_grads, check_loss, check_params
 from hrlfd.run_logging import LOGGERS
@@ -349,7 +349,7 @@ def make_agent(cfg: AntConfig, device: torch.device) -> SimpleNamespace:
 
     def goal_input(net: torch.nn.Module, index: int) -> torch.nn.Module:
         """The subgoal input at ``index`` as g/σ when ``subgoal_input_norm`` (Meta-World), raw as HRAC else."""
-        return DividedInput(net, index, s) if cfg.subgoal_input_norm else net
+        return ScaledInput(net, s, 1, first=index) if cfg.subgoal_input_norm else net
 
     man_critics = [goal_input(mlp(man_in + d, 1, h), len(task.manager_keys)) for _ in range(2)]
     masked = task.n_masked
@@ -725,8 +725,8 @@ class AntTrainer(ResumableTrainer):
                 self.next_eval += cfg.eval_every
 
     def _train_adjacency(self, where: str) -> None:
-        """A ψ round on the labelled cell pairs (``adj_max_pairs`` per epoch; HRAC: all, when the trajectory buffer is full); none while fewer than
-        two cells were visited (no pair to learn from)."""
+        """A ψ round (HRAC: when the trajectory buffer is full) on ``adj_max_pairs`` labelled cell pairs per epoch
+        (None: all); none while fewer than two cells were visited (no pair to learn from)."""
         cfg = self.cfg
         if len(self.graph) < 2:
             self.graph.states_since_training = 0
@@ -794,15 +794,22 @@ def load_agent(config_cls: type[AntConfig], run_dir: Path, device="cpu") -> tupl
     return cfg, agent
 
 
+def _checkpoint_eval(config_cls: type[AntConfig], run_dir: Path, episodes: int, seed: int | None):
+    """A run's agent, its config and an evaluation env of ``episodes`` envs seeded ``seed`` (default: the run's
+    evaluation seed); torch is seeded the same, so the same call gives the same episodes."""
+    cfg, agent = load_agent(config_cls, run_dir)
+    seed = (cfg.seed + cfg.task.eval_seed_offset) if seed is None else seed
+    env = make_env(cfg, episodes, seed, evaluate=True)
+    torch.manual_seed(seed)
+    return cfg, agent, env
+
+
 def evaluate_run(
     config_cls: type[AntConfig], run_dir: Path, episodes: int = 50, seed: int | None = None
 ) -> dict[str, float]:
     """HRAC's evaluation of a run's checkpoint: Ant Maze success rate at (0, 16) and return; Gather return."""
-    cfg, agent = load_agent(config_cls, run_dir)
+    cfg, agent, env = _checkpoint_eval(config_cls, run_dir, episodes, seed)
     task = cfg.task
-    seed = (cfg.seed + task.eval_seed_offset) if seed is None else seed
-    env = make_env(cfg, episodes, seed, evaluate=True)
-    torch.manual_seed(seed)
     res = evaluate(env, agent.eval_policy, cfg.eval_steps, goal_dim=task.goal_dim)
     out = {"eval_reward": res.reward, "eval_steps": res.steps}
     if task.has_success:
@@ -814,12 +821,9 @@ def rollout_run(config_cls: type[AntConfig], run_dir: Path, episodes: int = 50, 
     """``episodes`` evaluation episodes of a run's checkpoint, whole (for ``hrlfd demo extract``)."""
     from hrlfd.data.extract import RolloutInfo
 
-    cfg, agent = load_agent(config_cls, run_dir)
+    cfg, agent, env = _checkpoint_eval(config_cls, run_dir, episodes, seed)
     task = cfg.task
     task.register_validators()  # the extracted demo is validated like every other
-    seed = (cfg.seed + task.eval_seed_offset) if seed is None else seed
-    env = make_env(cfg, episodes, seed, evaluate=True)
-    torch.manual_seed(seed)  # the same seed, the same episodes
     td = rollout_episodes(env, agent.eval_policy, cfg.eval_steps)
     return td, RolloutInfo(task.env_id, "relative", has_success=task.has_success, source=str(run_dir))
 

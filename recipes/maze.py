@@ -628,11 +628,18 @@ def load_agent(run_dir: Path, device="cpu") -> tuple[Config, SimpleNamespace]:
     return cfg, agent
 
 
-def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
+def _checkpoint_eval(run_dir: Path, episodes: int, seed: int | None):
+    """A run's agent, its config and an evaluation env of ``episodes`` mazes seeded ``seed`` (default: the run's
+    evaluation seed); torch is seeded the same, because the controller samples its actions."""
     cfg, agent = load_agent(run_dir)
     seed = (cfg.seed + 100) if seed is None else seed
     env = make_env(cfg, episodes, seed)
-    torch.manual_seed(seed)  # the controller samples: same seed, same figures
+    torch.manual_seed(seed)
+    return cfg, agent, env
+
+
+def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
+    cfg, agent, env = _checkpoint_eval(run_dir, episodes, seed)
     res = evaluate(env, agent.eval_policy, cfg.max_steps)
     return {
         "eval_reward": res.reward,
@@ -646,10 +653,7 @@ def rollout_run(run_dir: Path, episodes: int = 50, seed: int | None = None):
     """``episodes`` evaluation episodes of a run's checkpoint, whole (for ``hrlfd demo extract``)."""
     from hrlfd.data.extract import RolloutInfo
 
-    cfg, agent = load_agent(run_dir)
-    seed = (cfg.seed + 100) if seed is None else seed
-    env = make_env(cfg, episodes, seed)
-    torch.manual_seed(seed)  # the controller samples its actions: the same seed, the same episodes
+    cfg, agent, env = _checkpoint_eval(run_dir, episodes, seed)
     td = rollout_episodes(env, agent.eval_policy, cfg.max_steps)
     return td, RolloutInfo(MAZE_ENV_ID, "absolute", has_success=True, source=str(run_dir))
 
