@@ -114,10 +114,8 @@ def median_ci(xs: list[float]) -> str:
     ok = sorted(x for x in xs if not math.isnan(x))
     if not ok:
         return "not reached"
-    ranked = ok + [math.inf] * (len(xs) - len(ok))
-    n = len(ranked)
-    med = ranked[n // 2] if n % 2 else (ranked[n // 2 - 1] + ranked[n // 2]) / 2
     missing = len(xs) - len(ok)
+    med = statistics.median(ok + [math.inf] * missing)
     head = "not reached" if math.isinf(med) else f"{med:.0f}"
     return f"{head} [{ok[0]:.0f}, {ok[-1]:.0f}]" + (f" ({missing} not reached)" if missing else "")
 
