@@ -34,6 +34,7 @@ from hrlfd.evaluate import evaluate, rollout_episodes
 from hrlfd.losses.adjacency import AdjacencyLoss, embedding_distance
 from hrlfd.losses.controller import ControllerA2CLoss
 from hrlfd.losses.manager import ManagerLoss
+from hrlfd.modules.correction import CellSubgoalCorrection
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
@@ -88,6 +89,10 @@ class Config:
     man_candidates: int = 20
     man_actor_delay: int = 2
     man_updates_per_transition: float = 1.0
+    # HIRO's relabelling of the critic's subgoals (HRAC's Maze code has none), and the controller updates
+    # between rebuilds of its log π table
+    off_policy_correction: bool = False
+    correction_refresh: int = 5
     warmup_transitions: int = 5_000  # uniform subgoals, no training, until the HL buffer holds this many
     # controller (A2C)
     ctrl_lr: float = 1e-4
@@ -165,6 +170,7 @@ class Config:
                 "max_steps",
                 "threads",
                 "man_actor_delay",
+                "correction_refresh",
             ),
         )
         require_ranges(
@@ -252,6 +258,7 @@ def make_agent(cfg: Config, device: torch.device) -> SimpleNamespace:
     )
     eval_gate = ManagerStep(manager, low=low, high=high, relative=False, mode="deterministic")
     agent = SimpleNamespace(
+        ctrl_net=ctrl_net,
         manager=manager,
         man_critics=man_critics,
         controller=controller,
@@ -376,6 +383,14 @@ def adjacency_accuracy(anet, k: int, threshold: float, device) -> float:
     return (pred.cpu() == truth[i, j]).float().mean().item()
 
 
+def correct_subgoals(correction: CellSubgoalCorrection, batch: TensorDict) -> float:
+    """HIRO's off-policy correction of a sampled manager batch, in place (the critic learns from the corrected g;
+    the actor's loss does not read it); returns the share of rows that kept their stored subgoal."""
+    g, idx = correction.correct(batch["action"], batch["obs_seq"], batch["action_seq"], batch["length"])
+    batch.set("action", g)
+    return (idx == 0).float().mean().item()
+
+
 def manager_update(
     losses, opts, batch: TensorDict, update_actor: bool, tau: float, where: str
 ) -> dict[str, float]:
@@ -456,12 +471,17 @@ class MazeTrainer(ResumableTrainer):
         self.hl_rb = TensorDictReplayBuffer(
             storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
         )
+        self.correction = (
+            CellSubgoalCorrection(self.agent.ctrl_net, free_cells().to(device), MAZE_SHAPE)
+            if cfg.off_policy_correction
+            else None
+        )
         self.graph = AdjacencyGraph(cfg.k)
         if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
             self.graph.add_trajectory(demo.states[:, :2])
         self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
         self._init_loop_state("pretrain")
-        self.phase_start, self.n_man_updates = 0, 0
+        self.phase_start, self.n_man_updates, self.n_ctrl_updates = 0, 0, 0
         self.visits: list[tuple[int, torch.Tensor]] = []  # (frames, visit counts) at every evaluation
 
     # ------------------------------------------------------------------ state
@@ -469,10 +489,20 @@ class MazeTrainer(ResumableTrainer):
         return {"hl_buffer": self.hl_rb}
 
     def extra_state(self) -> dict:
-        return {"phase_start": self.phase_start, "n_man_updates": self.n_man_updates, "visits": self.visits}
+        return {
+            "phase_start": self.phase_start,
+            "n_man_updates": self.n_man_updates,
+            "n_ctrl_updates": self.n_ctrl_updates,
+            "visits": self.visits,
+            # a table built from an older controller (the refresh period) cannot be rebuilt on resume
+            "correction_table": None if self.correction is None else self.correction.table,
+        }
 
     def load_extra_state(self, state: dict) -> None:
         self.phase_start, self.n_man_updates = state["phase_start"], state["n_man_updates"]
+        self.n_ctrl_updates = state.get("n_ctrl_updates", 0)
+        if self.correction is not None:
+            self.correction.table = state.get("correction_table")
         self.visits = [(_visit_frames(at, state), counts) for at, counts in state["visits"]]
 
     # ------------------------------------------------------------------ pieces
@@ -538,13 +568,24 @@ class MazeTrainer(ResumableTrainer):
             where = f"frame {self.frames}"
             for _ in range(cfg.ctrl_updates_per_batch):
                 self.means.add(controller_update(losses, opts, batch, f"{where} (controller update)"))
+            before, self.n_ctrl_updates = (
+                self.n_ctrl_updates,
+                self.n_ctrl_updates + cfg.ctrl_updates_per_batch,
+            )
+            if self.correction is not None and (
+                before // cfg.correction_refresh != self.n_ctrl_updates // cfg.correction_refresh
+            ):
+                self.correction.invalidate()
             for _ in range(round(hl.numel() * cfg.man_updates_per_transition)):
                 self.n_man_updates += 1
+                sample = self.hl_rb.sample()
+                if self.correction is not None:
+                    self.means.add({"correction_kept_stored": correct_subgoals(self.correction, sample)})
                 self.means.add(
                     manager_update(
                         losses,
                         opts,
-                        self.hl_rb.sample(),
+                        sample,
                         self.n_man_updates % cfg.man_actor_delay == 0,
                         cfg.man_tau,
                         f"{where} (manager update {self.n_man_updates})",

@@ -61,6 +61,16 @@ def test_wandb_offline_run_and_eval_and_plot(tmp_path, capsys):
     assert (tmp_path / "plots" / "curves.png").stat().st_size > 5000
 
 
+def test_off_policy_correction_relabels_the_critics_subgoals(tmp_path, capsys):
+    run_dir = _train(tmp_path, capsys, "algo=hrac", "demo=null", "logger=none", "off_policy_correction=true")
+    rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
+    kept = [float(r["correction_kept_stored"]) for r in rows if r.get("correction_kept_stored")]
+    # the warm-up's uniform subgoals rarely explain what the controller did: most are replaced
+    assert kept and all(0.0 <= v < 0.5 for v in kept)
+    plain = _train(tmp_path / "plain", capsys, "algo=hrac", "demo=null", "logger=none")
+    assert "correction_kept_stored" not in (plain / "metrics.csv").read_text().splitlines()[0]
+
+
 def test_csv_logger(tmp_path, capsys):
     run_dir = _train(tmp_path, capsys, "algo=hrl0", "demo=null", "logger=csv")
     assert list((run_dir / "logs").rglob("*.csv"))
@@ -82,6 +92,7 @@ BAD = [
     (["demo=/no/such/demo.pt"], "not found"),
     (["algo=rbrs", "demo=null"], "uses the demonstration"),
     (["justaword"], "key=value"),
+    (["off_policy_correction=true", "correction_refresh=0"], "correction_refresh must be ≥ 1"),
 ]
 
 

@@ -308,3 +308,22 @@ def test_numerics_checks_name_the_term():
         net.bias.fill_(float("nan"))
     with pytest.raises(NonFiniteError, match="parameter in critic at frame 5"):
         check_params({"critic": net}, "frame 5")
+
+
+def test_resume_with_off_policy_correction_is_exact(tmp_path, capsys, monkeypatch):
+    # refresh every 3 controller updates; the stop at 1520 falls 2 updates after a rebuild, so the resumed run
+    # needs the checkpointed table (one rebuilt from the resumed controller would differ)
+    extra = ("off_policy_correction=true", "correction_refresh=3")
+    assert train(tmp_path / "ref", *extra) == 0
+    run_dir = tmp_path / "run"
+    with monkeypatch.context() as m:
+        _stop_at(m, 1520)
+        assert train(run_dir, *extra) == 130
+    capsys.readouterr()
+    state = ckpt.load_checkpoint(run_dir)
+    _, agent = maze.load_agent(run_dir)
+    rebuilt = maze.CellSubgoalCorrection(agent.ctrl_net, maze.free_cells(), maze.MAZE_SHAPE)
+    rebuilt.refresh()
+    assert state["n_ctrl_updates"] == 5 and not torch.equal(state["correction_table"], rebuilt.table)
+    assert main(["train", "--resume", str(run_dir)]) == 0
+    assert rows(run_dir) == rows(tmp_path / "ref")

@@ -14,6 +14,9 @@ transition h inside the segment). The candidates C are the stored g, :math:`\Del
 and ``n_samples`` draws from :math:`\mathcal N(\Delta, (\tfrac12\,\mathrm{scale})^2)` clipped to ±scale. Only the
 first ``length`` steps of a segment count (a segment cut by the episode's end is shorter than k).
 
+For the Maze's categorical controller and absolute subgoals (:func:`discrete_subgoal_correction`) the score is the
+exact log-likelihood :math:`\sum_i \log\pi_l(a_i \mid s_i, c)` and the candidates centre on the cell reached.
+
 Everything is batched: one controller call on a ``(B, C, k)`` batch, no loop over rows or candidates. TorchRL has no
 relabelling of this kind; it plays the role SB3's HER plays, applied to sampled high-level batches.
 """
@@ -111,3 +114,74 @@ def off_policy_subgoal_correction(
     best = score.argmax(-1)
     chosen = cand.gather(-2, best.reshape(-1, 1, 1).expand(-1, 1, cand.shape[-1])).squeeze(-2)
     return chosen, best
+
+
+class CellSubgoalCorrection:
+    r"""HIRO's correction for the Maze: a categorical controller, absolute subgoals, a finite goal space.
+
+    The score of a candidate c is the exact log-likelihood of the segment's stored actions,
+    :math:`\sum_{i<\mathrm{length}} \log\pi_l(a_i \mid s_i, c)` (absolute goals: h is the identity, so one c
+    holds for the whole segment). The grid is small, so instead of HIRO's Gaussian draws around the cell reached
+    the candidates are the stored g and *every* free cell: :meth:`refresh` tabulates
+    :math:`\log\pi_l(\cdot \mid s, c)` for all free (s, c) pairs in one batched call (126² rows), and
+    :meth:`correct` then scores a batch by gathering from the table. The table is valid until the controller's
+    next update; call :meth:`invalidate` after each one, and :meth:`correct` rebuilds it when it is next needed.
+
+    Args:
+        logits_fn: (s, g) → logits over the actions, any leading shape.
+        cells: (N, 2) the free cells (row, col); grid_shape: the grid's (rows, cols).
+    """
+
+    def __init__(
+        self,
+        logits_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+        cells: torch.Tensor,
+        grid_shape: tuple[int, int],
+    ) -> None:
+        self.logits_fn = logits_fn
+        self.cells = cells.float()
+        self.index = torch.full(grid_shape, -1, dtype=torch.long, device=cells.device)
+        rc = self.cells.long()
+        self.index[rc[:, 0], rc[:, 1]] = torch.arange(len(rc), device=cells.device)
+        self.table: torch.Tensor | None = None  # (N_s, N_g, A) log-probabilities
+
+    @torch.no_grad()
+    def refresh(self) -> None:
+        n = len(self.cells)
+        s = self.cells.unsqueeze(1).expand(n, n, 2)
+        g = self.cells.unsqueeze(0).expand(n, n, 2)
+        self.table = self.logits_fn(s, g).log_softmax(-1)
+
+    def invalidate(self) -> None:
+        """The controller changed: the next :meth:`correct` rebuilds the table."""
+        self.table = None
+
+    @torch.no_grad()
+    def correct(
+        self,
+        subgoal: torch.Tensor,
+        obs_seq: torch.Tensor,
+        action_seq: torch.Tensor,
+        length: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        r"""The relabelled subgoals (B, 2) and the chosen candidate (B,): 0 = the stored g, 1 + j = free cell j.
+        Ties go to the stored g. obs_seq: (B, k+1, 2); action_seq: (B, k) int; length: (B,) or (B, 1)."""
+        if self.table is None:
+            self.refresh()
+        b, k = action_seq.shape
+        states = obs_seq[:, :k].float()
+        valid = torch.arange(k, device=states.device) < length.reshape(b, 1)  # (B, k)
+        rc = states.long()
+        s_idx = self.index[
+            rc[..., 0].clamp(0, self.index.shape[0] - 1), rc[..., 1].clamp(0, self.index.shape[1] - 1)
+        ]
+        valid = valid & (s_idx >= 0)  # rows past a short segment hold padding, not a cell
+        a = action_seq.long()
+        lp_cells = self.table[s_idx.clamp(min=0)]  # (B, k, N_g, A)
+        lp_cells = lp_cells.gather(-1, a.reshape(b, k, 1, 1).expand(b, k, lp_cells.shape[2], 1)).squeeze(-1)
+        score_cells = (lp_cells * valid.unsqueeze(-1)).sum(1)  # (B, N_g)
+        stored = self.logits_fn(states, subgoal.unsqueeze(1).expand(b, k, subgoal.shape[-1])).log_softmax(-1)
+        score_stored = (stored.gather(-1, a.unsqueeze(-1)).squeeze(-1) * valid).sum(1, keepdim=True)
+        best = torch.cat([score_stored, score_cells], dim=1).argmax(-1)
+        cand = torch.cat([subgoal.unsqueeze(1), self.cells.to(subgoal.dtype).expand(b, -1, -1)], dim=1)
+        return cand.gather(1, best.reshape(b, 1, 1).expand(b, 1, subgoal.shape[-1])).squeeze(1), best
