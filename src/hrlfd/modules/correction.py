@@ -14,8 +14,8 @@ transition h inside the segment). The candidates C are the stored g, :math:`\Del
 and ``n_samples`` draws from :math:`\mathcal N(\Delta, (\tfrac12\,\mathrm{scale})^2)` clipped to ±scale. Only the
 first ``length`` steps of a segment count (a segment cut by the episode's end is shorter than k).
 
-For the Maze's categorical controller and absolute subgoals (:func:`discrete_subgoal_correction`) the score is the
-exact log-likelihood :math:`\sum_i \log\pi_l(a_i \mid s_i, c)` and the candidates centre on the cell reached.
+For the Maze's categorical controller and absolute subgoals (:class:`CellSubgoalCorrection`) the score is the exact
+log-likelihood :math:`\sum_i \log\pi_l(a_i \mid s_i, c)` and the candidates are the stored g and every free cell.
 
 Everything is batched: one controller call on a ``(B, C, k)`` batch, no loop over rows or candidates. TorchRL has no
 relabelling of this kind; it plays the role SB3's HER plays, applied to sampled high-level batches.
@@ -124,8 +124,10 @@ class CellSubgoalCorrection:
     holds for the whole segment). The grid is small, so instead of HIRO's Gaussian draws around the cell reached
     the candidates are the stored g and *every* free cell: :meth:`refresh` tabulates
     :math:`\log\pi_l(\cdot \mid s, c)` for all free (s, c) pairs in one batched call (126² rows), and
-    :meth:`correct` then scores a batch by gathering from the table. The table is valid until the controller's
-    next update; call :meth:`invalidate` after each one, and :meth:`correct` rebuilds it when it is next needed.
+    :meth:`correct` then scores a batch by gathering from the table. After :meth:`invalidate` the next
+    :meth:`correct` rebuilds it. The Maze recipe invalidates it every ``correction_refresh`` controller updates,
+    so the cells are scored by a controller up to ``correction_refresh − 1`` updates old. The stored g is always
+    scored by the current one. Both are far younger than the replay rows, which are up to 500 updates old.
 
     Args:
         logits_fn: (s, g) → logits over the actions, any leading shape.
