@@ -472,7 +472,9 @@ class MazeTrainer(ResumableTrainer):
             storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
         )
         self.correction = (
-            CellSubgoalCorrection(self.agent.ctrl_net, free_cells().to(device), MAZE_SHAPE)
+            CellSubgoalCorrection(
+                self.agent.ctrl_net, free_cells().to(device), MAZE_SHAPE, cfg.correction_refresh
+            )
             if cfg.off_policy_correction
             else None
         )
@@ -481,7 +483,7 @@ class MazeTrainer(ResumableTrainer):
             self.graph.add_trajectory(demo.states[:, :2])
         self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
         self._init_loop_state("pretrain")
-        self.phase_start, self.n_man_updates, self.n_ctrl_updates = 0, 0, 0
+        self.phase_start, self.n_man_updates = 0, 0
         self.visits: list[tuple[int, torch.Tensor]] = []  # (frames, visit counts) at every evaluation
 
     # ------------------------------------------------------------------ state
@@ -492,17 +494,14 @@ class MazeTrainer(ResumableTrainer):
         return {
             "phase_start": self.phase_start,
             "n_man_updates": self.n_man_updates,
-            "n_ctrl_updates": self.n_ctrl_updates,
             "visits": self.visits,
-            # a table built from an older controller (the refresh period) cannot be rebuilt on resume
-            "correction_table": None if self.correction is None else self.correction.table,
+            "correction": None if self.correction is None else self.correction.state_dict(),
         }
 
     def load_extra_state(self, state: dict) -> None:
         self.phase_start, self.n_man_updates = state["phase_start"], state["n_man_updates"]
-        self.n_ctrl_updates = state.get("n_ctrl_updates", 0)
         if self.correction is not None:
-            self.correction.table = state.get("correction_table")
+            self.correction.load_state_dict(state["correction"])
         self.visits = [(_visit_frames(at, state), counts) for at, counts in state["visits"]]
 
     # ------------------------------------------------------------------ pieces
@@ -568,14 +567,8 @@ class MazeTrainer(ResumableTrainer):
             where = f"frame {self.frames}"
             for _ in range(cfg.ctrl_updates_per_batch):
                 self.means.add(controller_update(losses, opts, batch, f"{where} (controller update)"))
-            before, self.n_ctrl_updates = (
-                self.n_ctrl_updates,
-                self.n_ctrl_updates + cfg.ctrl_updates_per_batch,
-            )
-            if self.correction is not None and (
-                before // cfg.correction_refresh != self.n_ctrl_updates // cfg.correction_refresh
-            ):
-                self.correction.invalidate()
+            if self.correction is not None:
+                self.correction.controller_updated(cfg.ctrl_updates_per_batch)
             for _ in range(round(hl.numel() * cfg.man_updates_per_transition)):
                 self.n_man_updates += 1
                 sample = self.hl_rb.sample()

@@ -1,5 +1,6 @@
 """HIRO's off-policy correction for the Maze's categorical controller (CellSubgoalCorrection)."""
 
+import pytest
 import torch
 
 from hrlfd.envs.maze import MAZE_SHAPE, free_cells
@@ -80,3 +81,18 @@ def test_invalidate_rebuilds_the_table_from_the_current_controller():
     corr.invalidate()
     corr.correct(torch.tensor([[1.0, 1.0]]), obs, actions, length)
     assert not torch.allclose(corr.table, before)
+
+
+def test_controller_updates_drop_the_table_every_refresh_period():
+    corr = CellSubgoalCorrection(mlp(4, 4, 16), free_cells(), MAZE_SHAPE, refresh_every=3)
+    corr.refresh()
+    corr.controller_updated()
+    corr.controller_updated()
+    assert corr.table is not None  # two updates old: still used
+    corr.controller_updated()
+    assert corr.table is None and corr.state_dict()["updates"] == 3
+    corr.refresh()
+    corr.controller_updated(4)  # several at once: 3 → 7 passes 6
+    assert corr.table is None
+    with pytest.raises(ValueError):
+        CellSubgoalCorrection(mlp(4, 4, 16), free_cells(), MAZE_SHAPE, refresh_every=0)

@@ -324,6 +324,7 @@ def test_resume_with_off_policy_correction_is_exact(tmp_path, capsys, monkeypatc
     _, agent = maze.load_agent(run_dir)
     rebuilt = maze.CellSubgoalCorrection(agent.ctrl_net, maze.free_cells(), maze.MAZE_SHAPE)
     rebuilt.refresh()
-    assert state["n_ctrl_updates"] == 5 and not torch.equal(state["correction_table"], rebuilt.table)
+    saved = state["correction"]
+    assert saved["updates"] == 5 and not torch.equal(saved["table"], rebuilt.table)
     assert main(["train", "--resume", str(run_dir)]) == 0
     assert rows(run_dir) == rows(tmp_path / "ref")

@@ -124,14 +124,16 @@ class CellSubgoalCorrection:
     holds for the whole segment). The grid is small, so instead of HIRO's Gaussian draws around the cell reached
     the candidates are the stored g and *every* free cell: :meth:`refresh` tabulates
     :math:`\log\pi_l(\cdot \mid s, c)` for all free (s, c) pairs in one batched call (126² rows), and
-    :meth:`correct` then scores a batch by gathering from the table. After :meth:`invalidate` the next
-    :meth:`correct` rebuilds it. The Maze recipe invalidates it every ``correction_refresh`` controller updates,
-    so the cells are scored by a controller up to ``correction_refresh − 1`` updates old. The stored g is always
-    scored by the current one. Both are far younger than the replay rows, which are up to 500 updates old.
+    :meth:`correct` then scores a batch by gathering from the table. :meth:`controller_updated` counts the
+    controller's updates and drops the table every ``refresh_every`` of them (the next :meth:`correct` rebuilds
+    it), so the cells are scored by a controller up to ``refresh_every − 1`` updates old. The stored g is always
+    scored by the current one. Both are far younger than the replay rows, which are up to 500 updates old. The
+    count and the table are :meth:`state_dict` (a stale table cannot be rebuilt on resume).
 
     Args:
         logits_fn: (s, g) → logits over the actions, any leading shape.
         cells: (N, 2) the free cells (row, col); grid_shape: the grid's (rows, cols).
+        refresh_every: controller updates between rebuilds of the table.
     """
 
     def __init__(
@@ -139,8 +141,11 @@ class CellSubgoalCorrection:
         logits_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
         cells: torch.Tensor,
         grid_shape: tuple[int, int],
+        refresh_every: int = 1,
     ) -> None:
-        self.logits_fn = logits_fn
+        if refresh_every < 1:
+            raise ValueError(f"refresh_every must be ≥ 1, got {refresh_every}")
+        self.logits_fn, self.refresh_every, self.updates = logits_fn, refresh_every, 0
         self.cells = cells.float()
         self.index = torch.full(grid_shape, -1, dtype=torch.long, device=cells.device)
         rc = self.cells.long()
@@ -155,8 +160,20 @@ class CellSubgoalCorrection:
         self.table = self.logits_fn(s, g).log_softmax(-1)
 
     def invalidate(self) -> None:
-        """The controller changed: the next :meth:`correct` rebuilds the table."""
+        """The next :meth:`correct` rebuilds the table."""
         self.table = None
+
+    def controller_updated(self, n: int = 1) -> None:
+        """The controller took ``n`` more updates: drop the table when a multiple of ``refresh_every`` is passed."""
+        before, self.updates = self.updates, self.updates + n
+        if before // self.refresh_every != self.updates // self.refresh_every:
+            self.invalidate()
+
+    def state_dict(self) -> dict:
+        return {"updates": self.updates, "table": self.table}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.updates, self.table = state["updates"], state["table"]
 
     @torch.no_grad()
     def correct(
