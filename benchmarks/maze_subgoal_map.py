@@ -50,6 +50,8 @@ def subgoal_map(run_dir: Path) -> dict:
 def draw(result: dict, out: Path, title: str) -> None:
     from matplotlib.figure import Figure
 
+    from hrlfd.plots import _mark_start_goal, _save, _style_maze_axes
+
     fig = Figure(figsize=(7.0, 4.8), dpi=110, layout="constrained")
     ax = fig.add_subplot()
     ax.imshow(np.where(result["walls"], 0.25, 1.0), cmap="gray", vmin=0.0, vmax=1.0, interpolation="nearest")
@@ -58,14 +60,10 @@ def draw(result: dict, out: Path, title: str) -> None:
         ax.annotate(
             "", xy=(gc, gr), xytext=(c, r), arrowprops={"arrowstyle": "->", "color": colours[k], "lw": 0.8}
         )
-    ax.set_xlim(-0.5, result["walls"].shape[1] - 0.5)
-    ax.set_ylim(result["walls"].shape[0] - 0.5, -0.5)
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
+    _mark_start_goal(ax)
+    _style_maze_axes(ax, result["walls"].shape)
     ax.set_title(title, fontsize="small")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
+    _save(fig, out)
 
 
 def main() -> None:
