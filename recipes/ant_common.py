@@ -196,6 +196,7 @@ class AntConfig:
     learning_starts: int = 500  # frames before the first update (HRAC: after the first episode)
     # adjacency network
     adj_retrain_frames: int = 50_000  # traj_buffer_size
+    adj_first_frames: int = 0  # > 0: an extra first ψ round once the run passes this frame (0: none, HRAC)
     adj_epochs: int = 25
     adj_lr: float = 2e-4
     adj_batch: int = 64
@@ -308,7 +309,10 @@ class AntConfig:
         require(self.sim_subgoal_weight >= 0, "sim_subgoal_weight must be ≥ 0")
         require(self.man_candidates >= 0, f"man_candidates must be ≥ 0, got {self.man_candidates}")
         require(self.learning_starts >= 0, "learning_starts must be ≥ 0")
-        require(self.adj_retrain_frames >= 0 and self.adj_epochs >= 0, "adjacency schedule must be ≥ 0")
+        require(
+            self.adj_retrain_frames >= 0 and self.adj_first_frames >= 0 and self.adj_epochs >= 0,
+            "adjacency schedule (adj_retrain_frames, adj_first_frames, adj_epochs) must be ≥ 0",
+        )
         require(
             self.adj_max_pairs is None or self.adj_max_pairs >= 1,
             f"adj_max_pairs must be ≥ 1 (or null: every pair), got {self.adj_max_pairs}",
@@ -603,6 +607,20 @@ def n_updates(frames_before: int, frames_after: int, start: int, rate: float) ->
     return math.floor(f1 * rate + 1e-9) - math.floor(f0 * rate + 1e-9)
 
 
+def adjacency_round_due(cfg: AntConfig, frames_before: int, frames_after: int, states_since: int) -> bool:
+    """Whether a ψ round follows the batch that took the run from ``frames_before`` to ``frames_after`` frames.
+
+    HRAC trains ψ whenever its trajectory buffer holds ``adj_retrain_frames`` new states (first at 50k frames, with
+    the hinges acting through an untrained ψ until then, Q4). ``adj_first_frames`` > 0 adds one round when the run
+    first passes that frame, so that the hinges see a trained ψ early; the count restarts there. Frame counts
+    only, so a resumed run trains ψ where the uninterrupted one did.
+    """
+    first = cfg.adj_first_frames
+    if first > 0 and frames_before < first <= frames_after:
+        return True
+    return cfg.adj_retrain_frames > 0 and states_since >= cfg.adj_retrain_frames
+
+
 # ---------------------------------------------------------------------------------------------- the loop
 class AntTrainer(ResumableTrainer):
     """The training loop as an object whose whole state fits in a checkpoint (the Maze recipe's pattern).
@@ -717,7 +735,7 @@ class AntTrainer(ResumableTrainer):
             for _ in range(n_updates(before, self.frames, start, cfg.man_updates_per_frame)):
                 sample = self.rbs["hl_buffer"].sample()
                 self.means.add(manager_update(losses, opts, sample, cfg, f"{where} (manager update)"))
-        if cfg.adj_retrain_frames > 0 and self.graph.states_since_training >= cfg.adj_retrain_frames:
+        if adjacency_round_due(cfg, before, self.frames, self.graph.states_since_training):
             self._train_adjacency(where)
         if self.frames >= self.next_eval:
             self.run_eval()

@@ -19,6 +19,7 @@ from hrlfd.data.demo import load_demo, save_demo
 from hrlfd.envs.ant_batch import AntGatherBatchEnv, AntMazeBatchEnv
 from hrlfd.envs.ant_gather import ANT_GATHER_ENV_ID
 from hrlfd.envs.ant_maze import ANT_MAZE_ENV_ID
+from hrlfd.errors import HrlfdError
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
 from hrlfd.losses.td3 import GoalTD3Loss
 from hrlfd.modules.correction import action_log_likelihood, off_policy_subgoal_correction, subgoal_candidates
@@ -493,3 +494,16 @@ def test_segment_end_miss_reads_the_closing_steps_only():
     replan = torch.tensor([[[False], [True], [False], [True]], [[False], [False], [False], [True]]])
     batch = TensorDict({"next": {"intrinsic_reward": reward, "replan": replan}}, batch_size=[2, 4])
     assert ant_common.segment_end_miss(batch, scale=2.0).tolist() == [1.0, 3.0, 4.0]
+
+
+def test_adjacency_rounds_follow_the_buffer_and_one_optional_early_round():
+    hrac = parse_config(ant_maze.Config, ["algo=hrac"])
+    due = ant_common.adjacency_round_due
+    assert hrac.adj_first_frames == 0  # HRAC: the first round when the 50k-state buffer is full
+    assert not due(hrac, 9_800, 10_000, 10_000) and due(hrac, 49_800, 50_000, 50_000)
+    early = parse_config(ant_maze.Config, ["algo=hrac", "adj_first_frames=10000"])
+    assert due(early, 9_800, 10_000, 10_000) and due(early, 9_999, 10_199, 10_199)
+    assert not due(early, 10_000, 10_200, 200)  # once: the count restarts at the early round
+    assert due(early, 59_800, 60_000, 50_000)
+    with pytest.raises(HrlfdError, match="adj_first_frames"):
+        parse_config(ant_maze.Config, ["algo=hrac", "adj_first_frames=-1"])
