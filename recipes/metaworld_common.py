@@ -17,6 +17,14 @@ is the Ant agent as it is):
 * the adjacency graph on 2 cm hand cells (ψ reads φ / 2 cm), each ψ epoch on a fresh sample of 131 072 cell pairs
   (``adj_max_pairs``; the visited 3-D cells soon fill HRAC's 1500-cell capacity, and all 1.1M pairs would take
   ≈ 8 min per round); the similarity kernels in metres and action units;
+* ψ's first round at 10k frames (``adj_first_frames``, standard protocol), then every 50k: with HRAC's schedule the
+  hinges act through an untrained ψ (≈ 0) until 50k and then switch on at once; in the first seed-0 runs the eval
+  return halved at that switch on both tasks and did not come back by 270k;
+* the reachability radius m = k + the object's range in hand steps (:func:`reach_radius`: drawer 25, door 15), so
+  that the single demo's region G_R contains the object of every held-out variation (with m = 10 the drawer's
+  handle lay up to 17 cm from the demo's in evaluation rollouts, outside the region);
+* time-outs are not terminal (``time_limit_terminal`` false): Meta-World's observation has no clock, so a state at
+  step 500 looks like any other and HRAC's Q3 convention would bias its value;
 * success from the env's ``("next", "success")``: the evaluation env stops an episode at its first success, so
   ``eval_success`` is the success rate over ``eval_episodes`` = 50 held-out variations (``seed + 1000 + i``).
 
@@ -30,12 +38,13 @@ Keys left as None take the protocol's value (:data:`PROTOCOLS`); explicit values
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from hrlfd.recipes.ant_common import AntConfig, AntTask
 
 from hrlfd.config import require
-from hrlfd.envs.metaworld_env import ACTION_DIM, HAND_WORKSPACE, OBS_DIM
+from hrlfd.envs.metaworld_env import ACTION_DIM, HAND_WORKSPACE, OBJECT_RANGE, OBS_DIM
 
 #: Meta-World's ``action_scale``: the largest mocap move per axis and step (metres).
 HAND_STEP = 0.01
@@ -48,6 +57,7 @@ PROTOCOLS: dict[str, dict[str, int]] = {
         "eval_every": 500,
         "learning_starts": 250,
         "adj_retrain_frames": 2_500,
+        "adj_first_frames": 0,  # the 2 500-frame rounds are early already
         "ctrl_buffer": 12_500,  # every frame of the run
         "man_buffer": 2_500,
     },
@@ -58,6 +68,7 @@ PROTOCOLS: dict[str, dict[str, int]] = {
         "eval_every": 10_000,
         "learning_starts": 2_500,
         "adj_retrain_frames": 50_000,
+        "adj_first_frames": 10_000,
         "ctrl_buffer": 200_000,
         "man_buffer": 200_000,
     },
@@ -97,6 +108,20 @@ class MetaWorldTask(AntTask):
         )
 
 
+def reach_radius(task: str, k: int) -> int:
+    """The reachability radius m (steps) that keeps every task variation's object inside the demo's region G_R.
+
+    The hand moves ≤ ``HAND_STEP`` per axis and step, so d_st between two hand positions is at least their
+    Chebyshev distance over ``HAND_STEP``. One demo shows one variation; another variation's object can lie the
+    widest side of :data:`~hrlfd.envs.metaworld_env.OBJECT_RANGE` away. m = k + ⌈that side / HAND_STEP⌉ keeps
+    it within m steps of the demo's states, with one segment to spare: drawer 5 + 20 = 25, door 5 + 10 = 15.
+    Unknown tasks get the widest range of the two.
+    """
+    ranges = [OBJECT_RANGE[task]] if task in OBJECT_RANGE else list(OBJECT_RANGE.values())
+    side = max(h - lo for low, high in ranges for lo, h in zip(low, high))
+    return k + math.ceil(round(side / HAND_STEP, 6))
+
+
 def _task(name: str) -> MetaWorldTask:
     from hrlfd.data.metaworld_demos import METAWORLD_DEMO_ENV_IDS
 
@@ -133,12 +158,15 @@ class MetaWorldConfig(AntConfig):
     eval_every: int | None = None
     learning_starts: int | None = None
     adj_retrain_frames: int | None = None
+    adj_first_frames: int | None = None
     ctrl_buffer: int | None = None
     man_buffer: int | None = None
     eval_episodes: int = 50
     num_envs: int = 1
     rollout_len: int = 25
     k: int = 5
+    m: float | None = None  # None: k + the task's object range in hand steps (module doc)
+    time_limit_terminal: bool = False  # the observation has no clock: a time-out is not a terminal state
     subgoal_scale: float | None = None
     man_noise: float | None = None
     man_policy_noise: float | None = None
@@ -182,6 +210,8 @@ class MetaWorldConfig(AntConfig):
             f"got {self.max_steps} and {self.eval_max_steps}",
         )
         require(self.k >= 1, f"k must be ≥ 1, got {self.k}")
+        if self.m is None:
+            self.m = float(reach_radius(self.recipe, self.k))
         if self.subgoal_scale is None:
             low, high = HAND_WORKSPACE.get(self.recipe, HAND_WORKSPACE["door_open"])
             half = min(h - lo for lo, h in zip(low, high)) / 2

@@ -289,3 +289,14 @@ def test_video_without_an_offscreen_backend_is_one_line():
     last = lines[0]
     assert last.startswith("hrlfd: error: video=true needs offscreen rendering") and "MUJOCO_GL=egl" in last
     assert not Path("never").exists()
+
+
+def test_standard_protocol_trains_psi_early_and_reaches_every_variation():
+    std = parse_config(drawer_open.Config, ["protocol=standard", "algo=hrac"])
+    assert std.adj_first_frames == 10_000 and std.adj_retrain_frames == 50_000
+    assert std.m == 25 and not std.time_limit_terminal  # k + 20 cm of drawer x range in 1 cm steps
+    assert parse_config(door_open.Config, ["protocol=standard", "algo=hrac"]).m == 15  # k + 10 cm
+    paper = parse_config(drawer_open.Config, ["algo=hrac"])
+    assert paper.adj_first_frames == 0 and paper.adj_retrain_frames == 2_500
+    mine = parse_config(drawer_open.Config, ["protocol=standard", "algo=hrac", "m=10", "adj_first_frames=0"])
+    assert mine.m == 10 and mine.adj_first_frames == 0  # explicit values win

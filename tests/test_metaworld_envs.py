@@ -10,6 +10,7 @@ from hrlfd.envs import metaworld_compat as compat
 from hrlfd.envs.metaworld_env import (
     GOAL_SLICE,
     HAND_SLICE,
+    OBJECT_RANGE,
     MetaWorldGymAdapter,
     SuccessInfoReader,
     hand_position,
@@ -228,3 +229,21 @@ def test_scripted_expert_succeeds_through_our_wrapper(task):
     random_td = make_metaworld_env(task, seed=100, max_episode_steps=100).rollout(150)
     assert random_td.shape == (100,) and random_td["next", "truncated"][-1]
     assert not random_td["next", "success"].any()
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_object_range_is_metaworlds_and_bounds_the_held_out_variations(task):
+    """The recipes' reachability radius m is derived from OBJECT_RANGE: it must be the range Meta-World draws the
+    object from, and the evaluation variations' handles (obs[4:7] at reset: the object plus a fixed offset) must
+    spread no wider than it."""
+    from hrlfd.envs.metaworld_batch import MetaWorldBatchEnv
+
+    low, high = (np.array(b) for b in OBJECT_RANGE[task])
+    space = MetaWorldBatchEnv(task, 1, seed=0).envs[0].unwrapped._random_reset_space
+    np.testing.assert_allclose(space.low[:3], low)
+    np.testing.assert_allclose(space.high[:3], high)
+    objects = MetaWorldBatchEnv(task, 20, seed=1000).reset()["observation"][:, 4:7].numpy()
+    assert objects.shape == (20, 3)
+    spread = np.ptp(objects, axis=0)
+    assert (spread <= high - low + 1e-3).all()
+    assert spread.max() > 0.05  # the variations do move the object

@@ -54,6 +54,13 @@ HAND_WORKSPACE: dict[str, tuple[tuple[float, float, float], tuple[float, float, 
     "drawer_open": ((-0.5, 0.40, 0.05), (0.5, 1.0, 0.5)),
 }
 
+#: The box Meta-World's reset draws the object's position from (``obj_low``, ``obj_high`` of the v3 envs): MT1's
+#: task variations differ in it, so one demonstration's object can lie that far from another variation's.
+OBJECT_RANGE: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
+    "door_open": ((0.0, 0.85, 0.15), (0.1, 0.95, 0.15)),
+    "drawer_open": ((-0.1, 0.9, 0.0), (0.1, 0.9, 0.0)),
+}
+
 _T = TypeVar("_T", np.ndarray, torch.Tensor)
 
 
