@@ -8,7 +8,9 @@ and the demo's measured success rate and mean steps to success. It asserts nothi
 
     python benchmarks/metaworld_learn.py --tasks drawer_open door_open --seeds 0 1 2 --frames 12500 --quality 3
 
-Runs go one after the other in this process (Meta-World steps on one core); a finished run is not redone.
+Runs go one after the other in this process (Meta-World steps on one core); a finished run is not redone, and an
+interrupted one (SIGTERM saves a checkpoint) continues from its latest checkpoint when the same command is run again.
+The wall time in the table is this invocation's.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[s
     from hrlfd.config import parse_config
     from hrlfd.data.demo import load_demo, save_demo
     from hrlfd.data.metaworld_demos import make_demo, register_metaworld_validators
+    from hrlfd.runs import load_config
 
     module = importlib.import_module(f"hrlfd.recipes.{task}")
     run_dir = out / "runs" / f"{task}-{args.algo}-q{args.quality}-s{seed}"
@@ -46,7 +49,12 @@ def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[s
     register_metaworld_validators()
     meta = load_demo(demo_path).metadata
     t0 = time.perf_counter()
-    if not (run_dir / "curve.png").is_file():  # written when a run finishes
+    if (run_dir / "config.yaml").is_file() and not (run_dir / "curve.png").is_file():
+        # started and interrupted (SIGTERM, a crash, the session's end): go on from its latest checkpoint
+        saved = load_config(run_dir)
+        saved["run_dir"] = str(run_dir)
+        module.train(parse_config(module.Config, saved), resume=True)
+    elif not (run_dir / "curve.png").is_file():  # written when a run finishes
         overrides = [
             f"algo={args.algo}",
             f"demo={demo_path}",
