@@ -115,7 +115,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("extra", nargs="*", help="more recipe overrides, key=value")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    results = [run_one(args.out, task, seed, args) for task in args.tasks for seed in args.seeds]
+    try:
+        results = [run_one(args.out, task, seed, args) for task in args.tasks for seed in args.seeds]
+    except KeyboardInterrupt as e:  # SIGINT/SIGTERM: the run saved a checkpoint; this command continues it
+        print(f"metaworld_learn: interrupted: {e}; run the same command again to continue", file=sys.stderr)
+        return 130
     args.out.mkdir(parents=True, exist_ok=True)
     text = table(results)
     (args.out / "table.md").write_text(text + "\n")
