@@ -190,6 +190,12 @@ def test_group_runs_labels_and_seed_counts(runs: list[Path], tmp_path: Path) -> 
     other = _write_run(tmp_path, "hrac_s0", algo="hrac", seed=0, demo="demos/maze_q4.pt", recipe="ant")
     groups = group_runs([*runs, other])
     assert set(groups) == {"maze/hrl0", "maze/rbrs (maze_q4)", "ant/hrac (maze_q4)"}
+    by_seed = group_runs(runs, by=["seed"])
+    assert list(by_seed) == [f"hrl0 seed={s}" for s in range(3)] + [
+        f"rbrs (maze_q4) seed={s}" for s in range(3)
+    ]
+    assert all(len(v) == 1 for v in by_seed.values())
+    assert list(group_runs(runs, by=["m"])) == ["hrl0 m=?", "rbrs (maze_q4) m=?"]  # a key no run has
 
 
 # --------------------------------------------------------------------------------------------------- figures
@@ -292,3 +298,14 @@ def test_plot_runs_skips_success_without_data(tmp_path: Path) -> None:
     with pytest.warns(UserWarning, match=r"success\.png"):
         written = plot_runs([d], tmp_path / "figs")
     assert [p.name for p in written] == ["curves.png"]
+
+
+def test_plot_cli_by_splits_groups_per_config_key(runs: list[Path], tmp_path: Path, captured: list) -> None:
+    from hrlfd.cli import main
+
+    assert main(["plot", *map(str, runs), "--out", str(tmp_path / "figs"), "--by", "seed"]) == 0
+    curves = captured[0].axes[0]
+    texts = [t.get_text() for t in curves.get_legend().get_texts()]
+    assert texts[:3] == [f"hrl0 seed={s} (n=1)" for s in range(3)]
+    lines = {ln.get_label(): ln for ln in curves.get_lines()}
+    np.testing.assert_allclose(lines["rbrs (maze_q4) seed=2 (n=1)"].get_ydata(), FRAMES / 1000 + 2)

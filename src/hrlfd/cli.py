@@ -110,7 +110,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
             raise HrlfdError(f"'{d}' is not a run directory (no metrics.csv)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for path in plot_runs([Path(d) for d in args.run_dirs], out):
+    for path in plot_runs([Path(d) for d in args.run_dirs], out, by=args.by):
         print(path)
     return 0
 
@@ -235,6 +235,13 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="learning curves (mean, 95%% interval over seeds), heatmaps, paths")
     pl.add_argument("run_dirs", nargs="+")
     pl.add_argument("--out", default="plots")
+    pl.add_argument(
+        "--by",
+        nargs="+",
+        default=[],
+        metavar="KEY",
+        help="config keys that split groups (e.g. --by m shaping)",
+    )
     pl.set_defaults(fn=cmd_plot)
     d = sub.add_parser("demo", help="make, import or show demonstrations")
     dsub = d.add_subparsers(dest="demo_cmd", required=True)

@@ -100,11 +100,12 @@ def _demo_name(demo: Any) -> str | None:
     return Path(s).stem if s.endswith(".pt") or "/" in s else s
 
 
-def run_label(run_dir: str | Path, *, with_recipe: bool = False) -> str:
+def run_label(run_dir: str | Path, *, with_recipe: bool = False, by: Sequence[str] = ()) -> str:
     """Group label of a run: ``algo``, plus ``" (demo)"`` when a demo is set, e.g. ``"rbrs (maze_q4)"``.
 
-    With ``with_recipe`` the recipe is prefixed (``"maze/rbrs (maze_q4)"``). A run without ``config.yaml``
-    is labelled by its directory name.
+    With ``with_recipe`` the recipe is prefixed (``"maze/rbrs (maze_q4)"``). ``by`` appends those config keys'
+    values (``"rbrs (maze_q4) m=25"``; a key the run's config lacks reads ``m=?``), so that runs differing in
+    them form separate groups. A run without ``config.yaml`` is labelled by its directory name.
     """
     run_dir = Path(run_dir)
     cfg = _load_config(run_dir)
@@ -116,11 +117,14 @@ def run_label(run_dir: str | Path, *, with_recipe: bool = False) -> str:
         label = f"{label} ({demo})"
     if with_recipe and cfg.get("recipe") is not None:
         label = f"{cfg['recipe']}/{label}"
+    for key in by:
+        label += f" {key}={cfg.get(key, '?')}"
     return label
 
 
-def group_runs(run_dirs: Iterable[str | Path]) -> dict[str, list[Path]]:
-    """Group run directories by :func:`run_label`, pooling seeds; labels sorted, runs in the given order.
+def group_runs(run_dirs: Iterable[str | Path], by: Sequence[str] = ()) -> dict[str, list[Path]]:
+    """Group run directories by :func:`run_label` (with the config keys ``by``), pooling seeds; labels sorted,
+    runs in the given order.
 
     When the runs span more than one recipe, labels are prefixed with the recipe.
     """
@@ -129,7 +133,7 @@ def group_runs(run_dirs: Iterable[str | Path]) -> dict[str, list[Path]]:
     with_recipe = len(recipes) > 1
     groups: dict[str, list[Path]] = {}
     for d in dirs:
-        groups.setdefault(run_label(d, with_recipe=with_recipe), []).append(d)
+        groups.setdefault(run_label(d, with_recipe=with_recipe, by=by), []).append(d)
     return {k: groups[k] for k in sorted(groups)}
 
 
@@ -229,15 +233,17 @@ def plot_learning_curves(
     out_path: str | Path,
     metric: str = "eval_reward",
     threshold: float | None = None,
+    by: Sequence[str] = (),
 ) -> Path:
-    """One mean curve per :func:`group_runs` group, shaded with its 95% interval, against frames.
+    """One mean curve per :func:`group_runs` group (``by``: config keys that split groups), shaded with its 95%
+    interval, against frames.
 
     The legend gives each group's number of seeds (runs with data for ``metric``); ``threshold`` adds a
     dashed horizontal line. Runs whose ``metrics.csv`` lacks the metric are skipped; ValueError if none has it.
     Returns the written PNG's path.
     """
     run_dirs = [Path(d) for d in run_dirs]
-    groups = group_runs(run_dirs)
+    groups = group_runs(run_dirs, by)
     fig = Figure(figsize=(7.0, 4.5), dpi=110)
     ax = fig.add_subplot()
     colors = [f"C{i}" for i in range(10)]
@@ -408,7 +414,10 @@ def _unique_names(run_dirs: Sequence[Path]) -> list[str]:
 
 
 def plot_runs(
-    run_dirs: Iterable[str | Path], out_dir: str | Path, threshold: float | None = None
+    run_dirs: Iterable[str | Path],
+    out_dir: str | Path,
+    threshold: float | None = None,
+    by: Sequence[str] = (),
 ) -> list[Path]:
     """All figures for a set of runs: ``curves.png`` (eval_reward), ``success.png`` (eval_success, when any run
     has it), and per run ``heatmaps_<name>.png`` / ``paths_<name>.png`` when visits.pt / eval_paths.pt exist.
@@ -431,7 +440,9 @@ def plot_runs(
         ("eval_success", "success.png", None),
     ):
         try:
-            written.append(plot_learning_curves(run_dirs, out_dir / name, metric=metric, threshold=thr))
+            written.append(
+                plot_learning_curves(run_dirs, out_dir / name, metric=metric, threshold=thr, by=by)
+            )
         except (ValueError, FileNotFoundError) as e:
             warnings.warn(f"skipped {name}: {e}", stacklevel=2)
     for d, name in zip(run_dirs, _unique_names(run_dirs)):
