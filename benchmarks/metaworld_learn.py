@@ -36,10 +36,10 @@ def frames_to(rows: list[dict[str, str]], threshold: float) -> int | None:
 def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[str, object]:
     import importlib
 
+    from hrlfd.cli import resume_training
     from hrlfd.config import parse_config
     from hrlfd.data.demo import load_demo, save_demo
     from hrlfd.data.metaworld_demos import make_demo, register_metaworld_validators
-    from hrlfd.runs import load_config
 
     module = importlib.import_module(f"hrlfd.recipes.{task}")
     run_dir = out / "runs" / f"{task}-{args.algo}-q{args.quality}-s{seed}"
@@ -49,12 +49,10 @@ def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[s
     register_metaworld_validators()
     meta = load_demo(demo_path).metadata
     t0 = time.perf_counter()
-    if (run_dir / "config.yaml").is_file() and not (run_dir / "curve.png").is_file():
-        # started and interrupted (SIGTERM, a crash, the session's end): go on from its latest checkpoint
-        saved = load_config(run_dir)
-        saved["run_dir"] = str(run_dir)
-        module.train(parse_config(module.Config, saved), resume=True)
-    elif not (run_dir / "curve.png").is_file():  # written when a run finishes
+    finished = (run_dir / "curve.png").is_file()  # written when a run finishes
+    if not finished and (run_dir / "config.yaml").is_file():  # interrupted: on from its latest checkpoint
+        resume_training(run_dir)
+    elif not finished:
         overrides = [
             f"algo={args.algo}",
             f"demo={demo_path}",

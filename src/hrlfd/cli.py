@@ -50,9 +50,26 @@ def _kv(items: list[str]) -> dict[str, str]:
     return out
 
 
-def cmd_train(args: argparse.Namespace) -> int:
+def resume_training(run_dir: Path, frames: str | int | None = None) -> Path:
+    """Continue the run in ``run_dir`` from its latest checkpoint with its saved config (``hrlfd train --resume``);
+    ``frames`` runs it on to that many frames (a finished run is extended; fewer than the run's is an error)."""
     from hrlfd.config import parse_config
     from hrlfd.runs import load_config
+
+    saved = load_config(run_dir)
+    module = recipe_module(saved.get("recipe", ""))
+    saved["run_dir"] = str(run_dir)
+    old_frames = saved.get("frames")
+    if frames is not None:
+        saved["frames"] = frames
+    cfg = parse_config(module.Config, saved)
+    if isinstance(old_frames, int) and cfg.frames < old_frames:
+        raise HrlfdError(f"frames={cfg.frames} is below the run's {old_frames}: a run can only be extended")
+    return module.train(cfg, resume=True)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from hrlfd.config import parse_config
 
     overrides = list(args.overrides)
     if args.recipe is not None and "=" in args.recipe:  # ``train --resume DIR frames=N``: no recipe given
@@ -69,18 +86,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                 "a resumed run takes its config from its run directory: give no recipe and no override "
                 "but frames=N (to extend a run)"
             )
-        saved = load_config(Path(resume))
-        module = recipe_module(saved.get("recipe", ""))
-        saved["run_dir"] = str(resume)
-        old_frames = saved.get("frames")
-        for item in overrides:  # frames=N: run on to N frames (a finished run is extended)
-            saved["frames"] = item.split("=", 1)[1]
-        cfg = parse_config(module.Config, saved)
-        if isinstance(old_frames, int) and cfg.frames < old_frames:
-            raise HrlfdError(
-                f"frames={cfg.frames} is below the run's {old_frames}: a run can only be extended"
-            )
-        run_dir = module.train(cfg, resume=True)
+        frames = [item.split("=", 1)[1] for item in overrides]  # frames=N: run on to N frames
+        run_dir = resume_training(Path(resume), frames[-1] if frames else None)
     else:
         if args.recipe is None:
             raise HrlfdError("name a recipe (hrlfd train maze ...) or give --resume RUN_DIR")
