@@ -30,6 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any, ClassVar
 
 import torch
 from tensordict import TensorDict
@@ -128,6 +129,10 @@ TASKS = {
 class AntConfig:
     """Every knob of the Ant recipes (HRAC's table 1.10 defaults); ``None`` coefficients come from ``algo``."""
 
+    #: What a key added after a run was saved means for that run: resuming or rebuilding it for evaluation fills
+    #: these into a saved config that lacks them, so an older run goes on as it was trained.
+    SAVED_DEFAULTS: ClassVar[dict[str, Any]] = {"ctrl_critic_layer_norm": False}
+
     recipe: str = "ant_maze"
     algo: str = "rbrs"  # hrl0 | hrac | hrl_rs | rbrs
     seed: int = 0
@@ -205,6 +210,7 @@ class AntConfig:
     adj_capacity: int = 1500
     adj_max_pairs: int | None = None  # pairs per ψ epoch (None: all of them, HRAC)
     subgoal_input_norm: bool = False  # networks read g/σ instead of g (False: raw, as HRAC)
+    ctrl_critic_layer_norm: bool = False  # LayerNorm in the controller's critics (False: HRAC's plain MLPs)
     adj_demo_trajectory: bool = True  # the demo's own trajectory labels k-step adjacency too (when used)
     hidden: int = 300
     # evaluation
@@ -361,7 +367,10 @@ def make_agent(cfg: AntConfig, device: torch.device) -> SimpleNamespace:
         goal_input(ScaledSquash(mlp(task.obs_dim + d, n_act, h), -a_max, a_max, "tanh"), 1), masked
     )
     ctrl_critics = [
-        MaskedObservation(goal_input(mlp(task.obs_dim + d + n_act, 1, h), 1), masked) for _ in range(2)
+        MaskedObservation(
+            goal_input(mlp(task.obs_dim + d + n_act, 1, h, layer_norm=cfg.ctrl_critic_layer_norm), 1), masked
+        )
+        for _ in range(2)
     ]
     controller = TensorDictModule(ctrl_actor, in_keys=["observation", "subgoal"], out_keys=["action"])
     action_spec = Bounded(low=-a_max, high=a_max, shape=(n_act,))
@@ -805,7 +814,8 @@ def load_agent(config_cls: type[AntConfig], run_dir: Path, device="cpu") -> tupl
         raise HrlfdError(f"'{run_dir}' has no checkpoint")
     state = torch.load(path / "state.pt", map_location=device, weights_only=False)
     fields = {f.name for f in dataclasses.fields(config_cls)}
-    cfg = config_cls(**{k: v for k, v in state["config"].items() if k in fields})
+    saved = {**config_cls.SAVED_DEFAULTS, **state["config"]}
+    cfg = config_cls(**{k: v for k, v in saved.items() if k in fields})
     agent = make_agent(cfg, torch.device(device))
     agent.policy.load_state_dict(state["modules"]["policy"])
     agent.anet.load_state_dict(state["modules"]["adjacency_network"])

@@ -13,6 +13,11 @@ is the Ant agent as it is):
   (s, g) with nothing masked; its actions are Meta-World's 4 in [−1, 1]; the subgoal enters the controller and the
   manager's critics as g/σ (``subgoal_input_norm``): in metres it would be ~0.01 beside a state of order 0.1–1, and
   with it raw, a 140k-frame drawer run's controller ended its segments 1.2 cm from 1.3 cm targets (it barely moved);
+* the controller's critics have LayerNorm hidden layers (``ctrl_critic_layer_norm``): with HRAC's plain MLPs
+  they diverged in every Meta-World run — Q ≈ −1.4·10⁶ on a 236k-frame drawer run's own rollouts, whose
+  discounted intrinsic return is ≈ −60 (the reward is ≥ −34 per step, γ_l = 0.95) — and the controller's
+  actor chased that surface into the workspace corner. Re-fitting fresh critics to that run's saved buffer
+  (``benchmarks/controller_critic_check.py``) reproduces the drift without and stops it with LayerNorm;
 * intrinsic reward −100 · ‖φ(s) + g − φ(s')‖ (centimetres), manager reward 0.1 · Σ r_env over the segment;
 * the adjacency graph on 2 cm hand cells (ψ reads φ / 2 cm), each ψ epoch on a fresh sample of 131 072 cell pairs
   (``adj_max_pairs``; the visited 3-D cells soon fill HRAC's 1500-cell capacity, and all 1.1M pairs would take
@@ -185,6 +190,8 @@ class MetaWorldConfig(AntConfig):
     adj_max_pairs: int | None = 131_072
     # subgoals of ≤ 5 cm in metres are ~0.01 beside the state: the controller and the manager's critics read g/σ
     subgoal_input_norm: bool = True
+    # without it the controller's TD3 critic diverges on Meta-World (module doc)
+    ctrl_critic_layer_norm: bool = True
     # videos: one evaluation episode per evaluation, rendered offscreen (MUJOCO_GL=egl), GIF + W&B
     video: bool = False
     video_camera: str = "corner"  # a Meta-World camera: corner, corner2, corner3, topview, behindGripper, …

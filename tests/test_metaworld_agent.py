@@ -300,3 +300,45 @@ def test_standard_protocol_trains_psi_early_and_reaches_every_variation():
     assert paper.adj_first_frames == 0 and paper.adj_retrain_frames == 2_500
     mine = parse_config(drawer_open.Config, ["protocol=standard", "algo=hrac", "m=10", "adj_first_frames=0"])
     assert mine.m == 10 and mine.adj_first_frames == 0  # explicit values win
+
+
+def test_controller_critics_have_layer_norm_on_metaworld_only():
+    from hrlfd.recipes import ant_maze
+    from hrlfd.recipes.ant_common import make_agent
+    from torch import nn
+
+    def critic_norms(agent) -> int:
+        return sum(isinstance(m, nn.LayerNorm) for c in agent.ctrl_critics for m in c.modules())
+
+    mw = parse_config(drawer_open.Config, ["algo=hrac"])
+    assert mw.ctrl_critic_layer_norm
+    agent = make_agent(mw, torch.device("cpu"))
+    assert critic_norms(agent) == 4  # 2 critics × 2 hidden layers
+    assert not any(isinstance(m, nn.LayerNorm) for m in agent.ctrl_actor.modules())
+    assert not any(isinstance(m, nn.LayerNorm) for c in agent.man_critics for m in c.modules())
+    ant = parse_config(ant_maze.Config, ["algo=hrac"])
+    assert critic_norms(make_agent(ant, torch.device("cpu"))) == 0  # HRAC's plain MLPs
+
+
+def test_a_run_saved_before_the_layer_norm_key_resumes_with_its_plain_critics(tmp_path):
+    from hrlfd.checkpoint import checkpoint_path
+    from hrlfd.cli import resume_training
+
+    run_dir = tmp_path / "old"
+    cfg = parse_config(
+        drawer_open.Config, [*TINY, f"run_dir={run_dir}", "algo=hrac", "ctrl_critic_layer_norm=false"]
+    )
+    drawer_open.train(cfg)
+    # what the code before the key saved: both saved configs without it
+    config_yaml = run_dir / "config.yaml"
+    lines = config_yaml.read_text().splitlines(keepends=True)
+    config_yaml.write_text("".join(line for line in lines if not line.startswith("ctrl_critic_layer_norm")))
+    state_file = checkpoint_path(run_dir) / "state.pt"
+    state = torch.load(state_file, weights_only=False)
+    del state["config"]["ctrl_critic_layer_norm"]
+    torch.save(state, state_file)
+    assert "ctrl_critic_layer_norm" not in load_config(run_dir)
+    # with the new default (LayerNorm) the saved critics would not load; the run goes on with plain ones
+    assert resume_training(run_dir, frames=225) == run_dir
+    assert [int(r["frames"]) for r in rows(run_dir)] == [75, 150, 225]
+    assert load_config(run_dir)["ctrl_critic_layer_norm"] is False

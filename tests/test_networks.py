@@ -34,3 +34,20 @@ def test_maze_agent_uses_raw_inputs_unless_asked():
         torch.device("cpu"),
     )
     assert any(isinstance(m, ScaledInput) and m.goal_offset for m in opt.controller.modules())
+
+
+def test_layer_norm_mlp_bounds_what_it_extrapolates():
+    from hrlfd.modules.networks import mlp
+
+    torch.manual_seed(0)
+    plain, normed = mlp(6, 1, hidden=16), mlp(6, 1, hidden=16, layer_norm=True)
+    assert not any(isinstance(m, nn.LayerNorm) for m in plain.modules())
+    norms = [m for m in normed.modules() if isinstance(m, nn.LayerNorm)]
+    assert [n.normalized_shape for n in norms] == [(16,), (16,)]  # one per hidden layer, before its ReLU
+    x = torch.randn(64, 6)
+    # LayerNorm output has norm √h (unit affine at init), so |Q| ≤ ‖w_last‖·√h + |b| however far x goes
+    last = normed[-1]
+    bound = last.weight.norm().item() * 16**0.5 + last.bias.abs().item()
+    far = x * 1e6
+    assert normed(far).abs().max().item() <= bound + 1e-4
+    assert plain(far).abs().max().item() > 1e3  # a plain ReLU MLP grows linearly with its input

@@ -7,13 +7,21 @@ from torch import nn
 from torchrl.modules import MLP
 
 
-def mlp(in_features: int, out_features: int, hidden: int = 300, depth: int = 2) -> MLP:
-    """``Linear(in, h)–ReLU–…–Linear(h, out)`` with ``depth`` hidden layers (TorchRL ``MLP`` concatenates inputs)."""
+def mlp(
+    in_features: int, out_features: int, hidden: int = 300, depth: int = 2, layer_norm: bool = False
+) -> MLP:
+    """``Linear(in, h)–ReLU–…–Linear(h, out)`` with ``depth`` hidden layers (TorchRL ``MLP`` concatenates inputs).
+
+    ``layer_norm``: ``Linear–LayerNorm–ReLU`` hidden layers (TorchRL's ``norm_class``), which bounds what a critic
+    can extrapolate and keeps off-policy TD from diverging (Ball et al. 2023, RLPD; Gallici et al. 2024, PQN).
+    """
+    norm = {"norm_class": nn.LayerNorm, "norm_kwargs": {"normalized_shape": hidden}} if layer_norm else {}
     return MLP(
         in_features=in_features,
         out_features=out_features,
         num_cells=[hidden] * depth,
         activation_class=nn.ReLU,
+        **norm,
     )
 
 
