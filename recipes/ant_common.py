@@ -571,8 +571,16 @@ def controller_update(losses, opts, batch: TensorDict, tau: float, where: str) -
     a_loss, _ = ctrl.actor_loss(batch)
     _step(opts["ctrl_actor"], a_loss, ctrl.actor_parameters(), "loss_controller_actor", where)
     ctrl.update_targets(tau)
-    names = ("loss_controller_critic", "loss_controller_actor", "shaping_reward", "demo_potential")
-    values = torch.stack([q_loss.detach(), a_loss.detach(), meta["shaping_reward"], meta["demo_potential"]])
+    names = (
+        "loss_controller_critic",
+        "loss_controller_actor",
+        "shaping_reward",
+        "demo_potential",
+        "controller_q",
+    )
+    values = torch.stack(
+        [q_loss.detach(), a_loss.detach(), meta["shaping_reward"], meta["demo_potential"], meta["pred_value"]]
+    )
     return {n: check_loss(n, v, where) for n, v in zip(names, values.tolist())}
 
 
