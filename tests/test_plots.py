@@ -309,3 +309,25 @@ def test_plot_cli_by_splits_groups_per_config_key(runs: list[Path], tmp_path: Pa
     assert texts[:3] == [f"hrl0 seed={s} (n=1)" for s in range(3)]
     lines = {ln.get_label(): ln for ln in curves.get_lines()}
     np.testing.assert_allclose(lines["rbrs (maze_q4) seed=2 (n=1)"].get_ydata(), FRAMES / 1000 + 2)
+
+
+def test_plot_cli_metric_figures_on_a_log_axis(tmp_path: Path, captured: list, capsys) -> None:
+    from hrlfd.cli import main
+
+    header = ["frames", "wall_s", "eval_reward", "critic_loss", "q"]
+    rows = [[f, 0, 1, 10.0 ** (f / 1000), -(10.0 ** (f / 1000))] for f in FRAMES]
+    runs = [
+        _write_run(tmp_path, f"r{s}", algo="rbrs", seed=s, demo=None, rows=rows, header=header)
+        for s in range(2)
+    ]
+    out = tmp_path / "figs"
+    assert main(["plot", *map(str, runs), "--out", str(out), "--metric", "critic_loss", "q", "--logy"]) == 0
+    assert (out / "critic_loss.png").is_file() and (out / "q.png").is_file()
+    scales = {fig.axes[0].get_ylabel(): fig.axes[0].get_yscale() for fig in captured}
+    assert scales == {"eval_reward": "linear", "critic_loss": "log", "q": "symlog"}  # Q ≤ 0: symmetric log
+    line = captured[1].axes[0].get_lines()[0]
+    np.testing.assert_allclose(line.get_ydata(), 10.0 ** (FRAMES / 1000))
+    capsys.readouterr()
+    assert main(["plot", *map(str, runs), "--out", str(out), "--metric", "no_such_metric"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("hrlfd: error:") and "no_such_metric" in err and "\n" not in err

@@ -119,7 +119,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
             raise HrlfdError(f"'{d}' is not a run directory (no metrics.csv)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for path in plot_runs([Path(d) for d in args.run_dirs], out, by=args.by):
+    try:
+        paths = plot_runs(
+            [Path(d) for d in args.run_dirs], out, by=args.by, metrics=args.metric, log_y=args.logy
+        )
+    except ValueError as e:  # a --metric that no run logged
+        raise HrlfdError(str(e)) from None
+    for path in paths:
         print(path)
     return 0
 
@@ -251,6 +257,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY",
         help="config keys that split groups (e.g. --by m shaping)",
     )
+    pl.add_argument(
+        "--metric",
+        nargs="+",
+        default=[],
+        metavar="KEY",
+        help="more metrics.csv columns, one <KEY>.png each (e.g. --metric loss_controller_critic controller_q)",
+    )
+    pl.add_argument("--logy", action="store_true", help="log y axis for the --metric figures")
     pl.set_defaults(fn=cmd_plot)
     d = sub.add_parser("demo", help="make, import or show demonstrations")
     dsub = d.add_subparsers(dest="demo_cmd", required=True)

@@ -234,12 +234,14 @@ def plot_learning_curves(
     metric: str = "eval_reward",
     threshold: float | None = None,
     by: Sequence[str] = (),
+    log_y: bool = False,
 ) -> Path:
     """One mean curve per :func:`group_runs` group (``by``: config keys that split groups), shaded with its 95%
     interval, against frames.
 
     The legend gives each group's number of seeds (runs with data for ``metric``); ``threshold`` adds a
-    dashed horizontal line. Runs whose ``metrics.csv`` lacks the metric are skipped; ValueError if none has it.
+    dashed horizontal line; ``log_y`` a logarithmic y axis (symmetric-log when some value is ≤ 0, e.g. a
+    critic's Q). Runs whose ``metrics.csv`` lacks the metric are skipped; ValueError if none has it.
     Returns the written PNG's path.
     """
     run_dirs = [Path(d) for d in run_dirs]
@@ -247,11 +249,12 @@ def plot_learning_curves(
     fig = Figure(figsize=(7.0, 4.5), dpi=110)
     ax = fig.add_subplot()
     colors = [f"C{i}" for i in range(10)]
-    plotted = 0
+    plotted, positive = 0, True
     for i, (label, dirs) in enumerate(groups.items()):
         curves = [c for c in (_curve(read_metrics(d), metric) for d in dirs) if c is not None]
         if not curves:
             continue
+        positive = positive and all(bool(np.all(v > 0)) for _, v in curves)
         grid = _grid_for(curves)
         mean, lo, hi = mean_ci(curves, grid)
         color = colors[i % len(colors)]
@@ -264,6 +267,8 @@ def plot_learning_curves(
         raise ValueError(f"no run among {len(run_dirs)} has data for {metric!r}")
     if threshold is not None:
         ax.axhline(threshold, color="k", ls="--", lw=1.0, label=f"threshold {threshold:g}")
+    if log_y:
+        ax.set_yscale("log" if positive else "symlog")
     recipes = sorted({str(_load_config(d).get("recipe", "")) for d in run_dirs} - {""})
     ax.set_title(f"{metric} vs frames" + (f" ({', '.join(recipes)})" if recipes else "") + ", mean ± 95% CI")
     ax.set_xlabel("frames")
@@ -418,9 +423,13 @@ def plot_runs(
     out_dir: str | Path,
     threshold: float | None = None,
     by: Sequence[str] = (),
+    metrics: Sequence[str] = (),
+    log_y: bool = False,
 ) -> list[Path]:
     """All figures for a set of runs: ``curves.png`` (eval_reward), ``success.png`` (eval_success, when any run
     has it), and per run ``heatmaps_<name>.png`` / ``paths_<name>.png`` when visits.pt / eval_paths.pt exist.
+    Each of ``metrics`` (other metrics.csv columns, e.g. ``loss_controller_critic``) gets ``<metric>.png``, on a
+    log axis with ``log_y``; a requested metric that no run logged raises ValueError.
 
     ``threshold`` defaults to :data:`REWARD_THRESHOLDS` of the runs' recipe when they all share one.
     Returns the written paths. Figures that cannot be drawn are skipped with a warning.
@@ -445,6 +454,10 @@ def plot_runs(
             )
         except (ValueError, FileNotFoundError) as e:
             warnings.warn(f"skipped {name}: {e}", stacklevel=2)
+    for metric in metrics:
+        written.append(
+            plot_learning_curves(run_dirs, out_dir / f"{metric}.png", metric=metric, by=by, log_y=log_y)
+        )
     for d, name in zip(run_dirs, _unique_names(run_dirs)):
         for fn, prefix in ((plot_heatmaps, "heatmaps"), (plot_paths, "paths")):
             try:
