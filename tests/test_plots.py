@@ -20,6 +20,7 @@ from hrlfd.plots import (
     plot_runs,
     plot_single_curve,
     read_metrics,
+    run_label,
     t_quantile,
 )
 
@@ -196,6 +197,10 @@ def test_group_runs_labels_and_seed_counts(runs: list[Path], tmp_path: Path) -> 
     ]
     assert all(len(v) == 1 for v in by_seed.values())
     assert list(group_runs(runs, by=["m"])) == ["hrl0 m=?", "rbrs (maze_q4) m=?"]  # a key no run has
+    noisy = _write_run(tmp_path, "noisy", algo="hrac", seed=0, demo=None)
+    with open(noisy / "config.yaml", "a") as f:
+        f.write("man_noise: 0.005000000000000001\n")  # 0.1 · 0.05 as the config saved it
+    assert run_label(noisy, by=["man_noise", "seed"]) == "hrac man_noise=0.005 seed=0"
 
 
 # --------------------------------------------------------------------------------------------------- figures
