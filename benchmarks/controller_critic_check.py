@@ -16,6 +16,7 @@ ReLU`` (``ctrl_critic_layer_norm``). π_l is fixed, so Q^π of every stored (s, 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import time
 from pathlib import Path
@@ -23,40 +24,22 @@ from pathlib import Path
 import torch
 
 from hrlfd.checkpoint import load_checkpoint
-from hrlfd.losses.controller_td3 import ControllerTD3Loss
-from hrlfd.modules.masking import MaskedObservation
-from hrlfd.modules.networks import ScaledInput, mlp
 from hrlfd.runs import load_config
 
 
 def fit(cfg, actor, buffer, layer_norm: bool, updates: int, seed: int) -> list[tuple[int, float]]:
-    """Mean Q of the training batch every ``updates // 10`` updates of fresh critics under the fixed ``actor``."""
-    task = cfg.task
+    """Mean Q of the training batch every ``updates // 10`` updates of fresh critics under the fixed ``actor``.
+
+    The critics, the loss and the optimiser are the recipe's own (``make_agent``, ``make_losses``,
+    ``make_optimizers``) with ``ctrl_critic_layer_norm=layer_norm``; only the critic step is taken."""
+    from hrlfd.recipes.ant_common import make_agent, make_losses, make_optimizers
+
     torch.manual_seed(seed)
-    scale = torch.full((task.goal_dim,), cfg.subgoal_scale)
-
-    def critic() -> torch.nn.Module:
-        net = mlp(task.obs_dim + task.goal_dim + task.action_dim, 1, cfg.hidden, layer_norm=layer_norm)
-        if cfg.subgoal_input_norm:
-            net = ScaledInput(net, scale, 1, first=1)
-        return MaskedObservation(net, task.n_masked)
-
-    a_max = torch.full((task.action_dim,), float(task.action_limit))
-    loss = ControllerTD3Loss(
-        actor,
-        [critic(), critic()],
-        action_low=-a_max,
-        action_high=a_max,
-        gamma=cfg.ctrl_gamma,
-        policy_noise=cfg.ctrl_policy_noise,
-        noise_clip=cfg.ctrl_noise_clip,
-        loss_function="smooth_l1",
-    )
-    if cfg.time_limit_terminal:
-        loss.set_keys(terminated="done")
-    opt = torch.optim.Adam(
-        loss.critic_parameters(), lr=cfg.ctrl_lr_critic, weight_decay=cfg.ctrl_weight_decay
-    )
+    cfg = dataclasses.replace(cfg, ctrl_critic_layer_norm=layer_norm, eta_reachability=0.0, shaping=0.0)
+    agent = make_agent(cfg, torch.device("cpu"))
+    agent.ctrl_actor.load_state_dict(actor.state_dict())  # before make_losses copies it into the target
+    losses = make_losses(cfg, agent, None, "cpu")
+    loss, opt = losses.controller, make_optimizers(cfg, losses)["ctrl_critic"]
     trace = []
     for i in range(1, updates + 1):
         q_loss, meta = loss.value_loss(buffer.sample())
