@@ -13,6 +13,7 @@ from hrlfd.envs.metaworld_env import (
     OBJECT_RANGE,
     MetaWorldGymAdapter,
     SuccessInfoReader,
+    expert_hand_targets,
     hand_position,
     hand_workspace,
     make_metaworld_env,
@@ -229,6 +230,30 @@ def test_scripted_expert_succeeds_through_our_wrapper(task):
     random_td = make_metaworld_env(task, seed=100, max_episode_steps=100).rollout(150)
     assert random_td.shape == (100,) and random_td["next", "truncated"][-1]
     assert not random_td["next", "success"].any()
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_expert_hand_targets_reproduce_the_scripted_experts_moves(task):
+    """The batched oracle targets: clip(p (x* − hand)) must equal the scripted expert's xyz action at every step of
+    its own episodes (all phases: above the object, down, pull/push), for a whole batch at once."""
+    act = scripted_expert(task)
+    env = make_metaworld_env(task, seed=3, max_episode_steps=150)
+    obs = torch.cat(
+        [
+            env.rollout(150, lambda td: td.set("action", act(td["observation"])))["observation"]
+            for _ in range(2)
+        ]
+    ).double()
+    target, gain = expert_hand_targets(task, obs)
+    moves = (gain.unsqueeze(-1) * (target - obs[:, :3])).clamp(-1, 1)
+    torch.testing.assert_close(moves.float(), act(obs.float())[:, :3], atol=1e-4, rtol=0)
+    phases = torch.unique(
+        (target - obs[:, 4:7]).round(decimals=4), dim=0
+    )  # one offset from the object per phase
+    assert phases.shape[0] == 3, phases
+    assert (target - obs[:, :3]).norm(dim=-1).max() > 0.1  # the targets are not the hand itself
+    with pytest.raises(HrlfdError):
+        expert_hand_targets("reach", obs)
 
 
 @pytest.mark.parametrize("task", TASKS)

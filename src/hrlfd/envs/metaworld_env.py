@@ -274,6 +274,36 @@ class ScriptedExpert:
         return self._act(np.asarray(observation, dtype=np.float64))
 
 
+def expert_hand_targets(task: str, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    r"""Where Meta-World's scripted expert sends the hand, batched: ``(target xyz, gain p)`` per row.
+
+    The expert's move is :math:`a_{xyz} = \mathrm{clip}(p\,(x^\star - x_{hand}), -1, 1)`; this returns
+    :math:`x^\star` and :math:`p` for every observation (any leading shape, trailing 39), with the phase logic of
+    ``SawyerDrawerOpenV3Policy`` / ``SawyerDoorOpenV3Policy`` written as tensor ops (``metaworld.policies`` steps one
+    observation at a time in numpy). Used as an oracle manager, g = clip(x* − x_hand, ±σ), to test a controller
+    apart from its manager (``benchmarks/metaworld_oracle_manager.py``).
+    """
+    metaworld_env_name(task)
+    hand, obj = observation[..., 0:3], observation[..., 4:7]
+    v = observation.new_tensor
+    if task == "drawer_open":
+        handle = obj + v([0.0, 0.0, -0.02])
+        far = (hand[..., :2] - handle[..., :2]).norm(dim=-1, keepdim=True) > 0.06
+        high = (hand[..., 2:3] - handle[..., 2:3]).abs() > 0.04
+        target = torch.where(
+            far, handle + v([0.0, 0.0, 0.3]), torch.where(high, handle, handle + v([0.0, -0.06, 0.0]))
+        )
+        gain = torch.where(far | high, v(4.0), v(50.0)).squeeze(-1)
+        return target, gain
+    door = obj - v([0.05, 0.0, 0.0])
+    far = (hand[..., :2] - door[..., :2]).norm(dim=-1, keepdim=True) > 0.12
+    high = (hand[..., 2:3] - door[..., 2:3]).abs() > 0.04
+    above = door + v([0.06, 0.02, 0.2])
+    edge = door + v([0.06, 0.02, 0.0])
+    target = torch.where(far, above, torch.where(high, edge, door))
+    return target, torch.full(target.shape[:-1], 25.0, dtype=target.dtype, device=target.device)
+
+
 def scripted_expert(task: str) -> Callable[[Any], Any]:
     """Meta-World's scripted expert for ``task`` (SawyerDoorOpenV3Policy / SawyerDrawerOpenV3Policy)."""
     metaworld_env_name(task)

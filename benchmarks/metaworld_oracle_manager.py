@@ -1,0 +1,135 @@
+"""Which level fails on Meta-World? A run's controller under an oracle manager, and its manager's critic.
+
+For a door-open / drawer-open run with a checkpoint, on the same held-out variations (the run's evaluation seed):
+
+1. the run's own agent (manager π_h + controller π_l), deterministic, as ``hrlfd eval`` runs it;
+2. the run's controller π_l under an **oracle manager**: every k steps g = clip(x* − x_hand, ±σ), x* the hand target
+   of Meta-World's scripted expert (:func:`hrlfd.envs.metaworld_env.expert_hand_targets`); the controller keeps its
+   own gripper action;
+3. the same oracle subgoals followed by a P-controller a = clip(p·g) with the expert's gripper (the ceiling of
+   hand-subgoal control at this σ and k);
+
+each as success rate and mean steps to success. Then, at the states the run's own agent reaches after ``--probe-at``
+steps, the run's manager critic Q_1(s, g) for g along ±σ on each axis and for the oracle's g: a flat row means the
+critic holds no preference there (it never saw what those subgoals lead to). It asserts nothing: it measures.
+
+    python benchmarks/metaworld_oracle_manager.py runs/mwln/runs/drawer_open-rbrs-q1-s0 --episodes 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+
+from hrlfd.checkpoint import checkpoint_path
+from hrlfd.envs.metaworld_env import expert_hand_targets
+from hrlfd.evaluate import evaluate
+from hrlfd.runs import load_config
+
+
+class OracleManager(TensorDictModuleBase):
+    """Writes g = clip(x* − x_hand, ±σ) into ``subgoal`` where ``replan`` is set (the interface of
+    :class:`hrlfd.modules.hierarchical.ManagerStep`), x* the scripted expert's hand target."""
+
+    def __init__(self, task: str, scale: torch.Tensor) -> None:
+        super().__init__()
+        self.task, self.scale = task, scale
+        self.in_keys, self.out_keys = ["observation", "subgoal", "replan"], ["subgoal"]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        obs = tensordict["observation"]
+        target, _ = expert_hand_targets(self.task, obs)
+        g = torch.maximum(torch.minimum(target - obs[..., :3], self.scale), -self.scale)
+        return tensordict.set("subgoal", torch.where(tensordict["replan"], g, tensordict["subgoal"]))
+
+
+class PController(TensorDictModuleBase):
+    """a_xyz = clip(p·g, ±1) with the scripted expert's gripper (drawer open −1, door closed +1)."""
+
+    def __init__(self, task: str, gain: float = 25.0) -> None:
+        super().__init__()
+        self.grip, self.gain = (-1.0 if task == "drawer_open" else 1.0), gain
+        self.in_keys, self.out_keys = ["subgoal"], ["action"]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        g = tensordict["subgoal"]
+        grip = torch.full((*g.shape[:-1], 1), self.grip, dtype=g.dtype, device=g.device)
+        return tensordict.set("action", torch.cat([(self.gain * g).clamp(-1, 1), grip], -1))
+
+
+def manager_critic(recipe, cfg, agent, run_dir: Path):
+    """The run's manager loss module with its saved weights (critics included, which ``load_agent`` leaves out)."""
+    from hrlfd.recipes.ant_common import make_losses
+
+    demo = None
+    if cfg.uses_demo:
+        from hrlfd.data.demo import load_demo
+
+        cfg.task.register_validators()
+        demo = load_demo(run_dir / "demo.pt", env_id=cfg.task.env_id)
+    losses = make_losses(cfg, agent, demo, "cpu")
+    state = torch.load(checkpoint_path(run_dir) / "state.pt", map_location="cpu", weights_only=False)
+    losses.manager.load_state_dict(state["modules"]["manager_loss"])
+    return agent.man_critics[0]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument(
+        "--probe-at", type=int, default=150, help="steps of the run's own policy before the Q probe"
+    )
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    from hrlfd.recipes.ant_common import make_env
+
+    recipe = importlib.import_module(f"hrlfd.recipes.{load_config(args.run_dir)['recipe']}")
+    cfg, agent = recipe.load_agent(args.run_dir)
+    task, seed, scale = cfg.task.name, cfg.seed + cfg.task.eval_seed_offset, agent.subgoal_scale
+    oracle = OracleManager(task, scale)
+    policies = {
+        "own manager + own controller": agent.eval_policy,
+        "oracle manager + own controller": TensorDictSequential(oracle, agent.controller),
+        "oracle manager + P-controller": TensorDictSequential(oracle, PController(task)),
+    }
+    print(
+        f"{args.run_dir} ({task}): {args.episodes} held-out variations (seed {seed}), {cfg.eval_steps} steps"
+    )
+    for name, policy in policies.items():
+        torch.manual_seed(seed)
+        res = evaluate(make_env(cfg, args.episodes, seed, evaluate=True), policy, cfg.eval_steps, goal_dim=3)
+        print(f"  {name:32s} success {res.success:.2f}  steps to success {res.success_steps:.0f}")
+
+    critic = manager_critic(recipe, cfg, agent, args.run_dir)
+    torch.manual_seed(seed)
+    env = make_env(cfg, args.episodes, seed, evaluate=False)
+    with torch.no_grad():
+        td = env.rollout(args.probe_at, agent.eval_policy, break_when_any_done=False)
+        s = td["next", "observation"][:, -1]
+        n = s.shape[0]
+
+        def q(g: torch.Tensor) -> float:
+            return float(critic(s, g.expand(n, 3)).mean())
+
+        print(f"  manager Q_1(s, g) at step {args.probe_at} of its own episodes (mean over {n}):")
+        own = agent.manager(td[:, -1].select(*agent.manager.in_keys).clone())["action"]
+        target, _ = expert_hand_targets(task, s)
+        g_oracle = torch.maximum(torch.minimum(target - s[:, :3], scale), -scale)
+        print(f"    own proposal  {q(own):9.3f}   oracle's g  {q(g_oracle):9.3f}")
+        for axis, name in enumerate("xyz"):
+            row = []
+            for frac in (-1.0, -0.5, 0.0, 0.5, 1.0):
+                g = torch.zeros(3)
+                g[axis] = frac * scale[axis]
+                row.append(f"{frac * float(scale[axis]) * 100:+.1f}cm {q(g):8.3f}")
+            print(f"    g_{name}: " + "  ".join(row))
+
+
+if __name__ == "__main__":
+    main()
