@@ -62,7 +62,7 @@ class PController(TensorDictModuleBase):
         return tensordict.set("action", torch.cat([(self.gain * g).clamp(-1, 1), grip], -1))
 
 
-def manager_critic(recipe, cfg, agent, run_dir: Path):
+def manager_critic(cfg, agent, run_dir: Path):
     """The run's manager loss module with its saved weights (critics included, which ``load_agent`` leaves out)."""
     from hrlfd.recipes.ant_common import make_losses
 
@@ -106,7 +106,7 @@ def main() -> None:
         res = evaluate(make_env(cfg, args.episodes, seed, evaluate=True), policy, cfg.eval_steps, goal_dim=3)
         print(f"  {name:32s} success {res.success:.2f}  steps to success {res.success_steps:.0f}")
 
-    critic = manager_critic(recipe, cfg, agent, args.run_dir)
+    critic = manager_critic(cfg, agent, args.run_dir)
     torch.manual_seed(seed)
     env = make_env(cfg, args.episodes, seed, evaluate=False)
     with torch.no_grad():

@@ -247,9 +247,8 @@ def test_expert_hand_targets_reproduce_the_scripted_experts_moves(task):
     target, gain = expert_hand_targets(task, obs)
     moves = (gain.unsqueeze(-1) * (target - obs[:, :3])).clamp(-1, 1)
     torch.testing.assert_close(moves.float(), act(obs.float())[:, :3], atol=1e-4, rtol=0)
-    phases = torch.unique(
-        (target - obs[:, 4:7]).round(decimals=4), dim=0
-    )  # one offset from the object per phase
+    # each phase (above the object, down to it, pull/push) has its own offset from the object
+    phases = torch.unique((target - obs[:, 4:7]).round(decimals=4), dim=0)
     assert phases.shape[0] == 3, phases
     assert (target - obs[:, :3]).norm(dim=-1).max() > 0.1  # the targets are not the hand itself
     with pytest.raises(HrlfdError):
