@@ -26,15 +26,21 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 
-from hrlfd.checkpoint import checkpoint_path
+from hrlfd.checkpoint import load_checkpoint
 from hrlfd.envs.metaworld_env import expert_hand_targets
 from hrlfd.evaluate import evaluate
 from hrlfd.runs import load_config
 
 
+def oracle_subgoal(task: str, observation: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """g = clip(x* − x_hand, ±σ), x* the scripted expert's hand target."""
+    target, _ = expert_hand_targets(task, observation)
+    return (target - observation[..., :3]).clamp(-scale, scale)
+
+
 class OracleManager(TensorDictModuleBase):
-    """Writes g = clip(x* − x_hand, ±σ) into ``subgoal`` where ``replan`` is set (the interface of
-    :class:`hrlfd.modules.hierarchical.ManagerStep`), x* the scripted expert's hand target."""
+    """Writes :func:`oracle_subgoal` into ``subgoal`` where ``replan`` is set (the interface of
+    :class:`hrlfd.modules.hierarchical.ManagerStep`)."""
 
     def __init__(self, task: str, scale: torch.Tensor) -> None:
         super().__init__()
@@ -42,9 +48,7 @@ class OracleManager(TensorDictModuleBase):
         self.in_keys, self.out_keys = ["observation", "subgoal", "replan"], ["subgoal"]
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        obs = tensordict["observation"]
-        target, _ = expert_hand_targets(self.task, obs)
-        g = torch.maximum(torch.minimum(target - obs[..., :3], self.scale), -self.scale)
+        g = oracle_subgoal(self.task, tensordict["observation"], self.scale)
         return tensordict.set("subgoal", torch.where(tensordict["replan"], g, tensordict["subgoal"]))
 
 
@@ -63,18 +67,12 @@ class PController(TensorDictModuleBase):
 
 
 def manager_critic(cfg, agent, run_dir: Path):
-    """The run's manager loss module with its saved weights (critics included, which ``load_agent`` leaves out)."""
-    from hrlfd.recipes.ant_common import make_losses
+    """The run's first manager critic with its saved weights (``load_agent`` restores the policies only)."""
+    from hrlfd.recipes.ant_common import load_task_demo, make_losses
 
-    demo = None
-    if cfg.uses_demo:
-        from hrlfd.data.demo import load_demo
-
-        cfg.task.register_validators()
-        demo = load_demo(run_dir / "demo.pt", env_id=cfg.task.env_id)
+    demo = load_task_demo(cfg, run_dir / "demo.pt") if cfg.uses_demo else None
     losses = make_losses(cfg, agent, demo, "cpu")
-    state = torch.load(checkpoint_path(run_dir) / "state.pt", map_location="cpu", weights_only=False)
-    losses.manager.load_state_dict(state["modules"]["manager_loss"])
+    losses.manager.load_state_dict(load_checkpoint(run_dir)["modules"]["manager_loss"])
     return agent.man_critics[0]
 
 
@@ -119,9 +117,7 @@ def main() -> None:
 
         print(f"  manager Q_1(s, g) at step {args.probe_at} of its own episodes (mean over {n}):")
         own = agent.manager(td[:, -1].select(*agent.manager.in_keys).clone())["action"]
-        target, _ = expert_hand_targets(task, s)
-        g_oracle = torch.maximum(torch.minimum(target - s[:, :3], scale), -scale)
-        print(f"    own proposal  {q(own):9.3f}   oracle's g  {q(g_oracle):9.3f}")
+        print(f"    own proposal  {q(own):9.3f}   oracle's g  {q(oracle_subgoal(task, s, scale)):9.3f}")
         for axis, name in enumerate("xyz"):
             row = []
             for frac in (-1.0, -0.5, 0.0, 0.5, 1.0):

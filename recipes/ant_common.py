@@ -30,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import torch
 from tensordict import TensorDict
@@ -62,6 +62,9 @@ from hrlfd.runs import DEVICES
 from hrlfd.training import ResumableTrainer, adam, run_training, train_adjacency
 from hrlfd.training import make_collector as make_loop_collector
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
+
+if TYPE_CHECKING:
+    from hrlfd.data.demo import Demonstration
 
 
 # ---------------------------------------------------------------------------------------------- the tasks
@@ -799,7 +802,8 @@ class AntTrainer(ResumableTrainer):
 
 
 # ---------------------------------------------------------------------------------------------- entry points
-def _load_demo(cfg: AntConfig, path):
+def load_task_demo(cfg: AntConfig, path: str | Path) -> Demonstration:
+    """The demonstration at ``path``, validated for ``cfg``'s task (its validators registered first)."""
     from hrlfd.data.demo import load_demo
 
     cfg.task.register_validators()
@@ -812,7 +816,7 @@ def train(cfg: AntConfig, resume: bool = False) -> Path:
     ``resume=True`` continues the run in ``cfg.run_dir`` from its latest checkpoint; a finished run is left as is.
     """
     demo_source = cfg.demo if cfg.uses_demo else None
-    return run_training(cfg, resume, AntTrainer, lambda path: _load_demo(cfg, path), demo_source)
+    return run_training(cfg, resume, AntTrainer, lambda path: load_task_demo(cfg, path), demo_source)
 
 
 def load_agent(config_cls: type[AntConfig], run_dir: Path, device="cpu") -> tuple[AntConfig, SimpleNamespace]:

@@ -104,8 +104,9 @@ def run_label(run_dir: str | Path, *, with_recipe: bool = False, by: Sequence[st
     """Group label of a run: ``algo``, plus ``" (demo)"`` when a demo is set, e.g. ``"rbrs (maze_q4)"``.
 
     With ``with_recipe`` the recipe is prefixed (``"maze/rbrs (maze_q4)"``). ``by`` appends those config keys'
-    values (``"rbrs (maze_q4) m=25"``; floats in their shortest form, ``0.005`` not ``0.005000000000000001``; a
-    key the run's config lacks reads ``m=?``), so that runs differing in them form separate groups. A run without ``config.yaml`` is labelled by its directory name.
+    values (``"rbrs (maze_q4) m=25"``; floats to 12 significant digits, ``0.005`` not ``0.005000000000000001``;
+    a key the run's config lacks reads ``m=?``), so that runs differing in them form separate groups. A run
+    without ``config.yaml`` is labelled by its directory name.
     """
     run_dir = Path(run_dir)
     cfg = _load_config(run_dir)
@@ -119,7 +120,7 @@ def run_label(run_dir: str | Path, *, with_recipe: bool = False, by: Sequence[st
         label = f"{cfg['recipe']}/{label}"
     for key in by:
         value = cfg.get(key, "?")
-        label += f" {key}={value:.6g}" if isinstance(value, float) else f" {key}={value}"
+        label += f" {key}={value:.12g}" if isinstance(value, float) else f" {key}={value}"
     return label
 
 

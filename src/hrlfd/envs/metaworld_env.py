@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -274,34 +274,55 @@ class ScriptedExpert:
         return self._act(np.asarray(observation, dtype=np.float64))
 
 
+class ExpertPhases(NamedTuple):
+    """One scripted expert's phase logic (``metaworld.policies``): a base point b = object (obs[4:7]) + ``base``;
+    away from b by more than ``r_xy`` in xy the hand goes to b + ``targets[0]`` (above it), else off b's height by
+    more than ``r_z`` to b + ``targets[1]`` (level with it), else to b + ``targets[2]`` (the final pull or push);
+    phase i moves with gain ``gains[i]``."""
+
+    base: tuple[float, float, float]
+    r_xy: float
+    r_z: float
+    targets: tuple[tuple[float, float, float], ...]
+    gains: tuple[float, float, float]
+
+
+EXPERT_PHASES: dict[str, ExpertPhases] = {
+    "drawer_open": ExpertPhases(
+        base=(0.0, 0.0, -0.02),
+        r_xy=0.06,
+        r_z=0.04,
+        targets=((0.0, 0.0, 0.3), (0.0, 0.0, 0.0), (0.0, -0.06, 0.0)),
+        gains=(4.0, 4.0, 50.0),
+    ),
+    "door_open": ExpertPhases(
+        base=(-0.05, 0.0, 0.0),
+        r_xy=0.12,
+        r_z=0.04,
+        targets=((0.06, 0.02, 0.2), (0.06, 0.02, 0.0), (0.0, 0.0, 0.0)),
+        gains=(25.0, 25.0, 25.0),
+    ),
+}
+
+
 def expert_hand_targets(task: str, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     r"""Where Meta-World's scripted expert sends the hand, batched: ``(target xyz, gain p)`` per row.
 
     The expert's move is :math:`a_{xyz} = \mathrm{clip}(p\,(x^\star - x_{hand}), -1, 1)`; this returns
-    :math:`x^\star` and :math:`p` for every observation (any leading shape, trailing 39), with the phase logic of
-    ``SawyerDrawerOpenV3Policy`` / ``SawyerDoorOpenV3Policy`` written as tensor ops (``metaworld.policies`` steps one
-    observation at a time in numpy). Used as an oracle manager, g = clip(x* − x_hand, ±σ), to test a controller
-    apart from its manager (``benchmarks/metaworld_oracle_manager.py``).
+    :math:`x^\star` and :math:`p` for every observation (any leading shape, trailing 39). Both experts
+    (``SawyerDrawerOpenV3Policy`` / ``SawyerDoorOpenV3Policy``, which step one observation at a time in numpy)
+    share one phase logic (:class:`ExpertPhases`), written here as tensor ops over :data:`EXPERT_PHASES`. Used as
+    an oracle manager, g = clip(x* − x_hand, ±σ), to test a controller apart from its manager
+    (``benchmarks/metaworld_oracle_manager.py``).
     """
     metaworld_env_name(task)
-    hand, obj = observation[..., 0:3], observation[..., 4:7]
-    v = observation.new_tensor
-    if task == "drawer_open":
-        handle = obj + v([0.0, 0.0, -0.02])
-        far = (hand[..., :2] - handle[..., :2]).norm(dim=-1, keepdim=True) > 0.06
-        high = (hand[..., 2:3] - handle[..., 2:3]).abs() > 0.04
-        target = torch.where(
-            far, handle + v([0.0, 0.0, 0.3]), torch.where(high, handle, handle + v([0.0, -0.06, 0.0]))
-        )
-        gain = torch.where(far | high, v(4.0), v(50.0)).squeeze(-1)
-        return target, gain
-    door = obj - v([0.05, 0.0, 0.0])
-    far = (hand[..., :2] - door[..., :2]).norm(dim=-1, keepdim=True) > 0.12
-    high = (hand[..., 2:3] - door[..., 2:3]).abs() > 0.04
-    above = door + v([0.06, 0.02, 0.2])
-    edge = door + v([0.06, 0.02, 0.0])
-    target = torch.where(far, above, torch.where(high, edge, door))
-    return target, torch.full(target.shape[:-1], 25.0, dtype=target.dtype, device=target.device)
+    spec = EXPERT_PHASES[task]
+    hand = observation[..., 0:3]
+    base = observation[..., 4:7] + observation.new_tensor(spec.base)
+    far = (hand[..., :2] - base[..., :2]).norm(dim=-1) > spec.r_xy
+    off_level = (hand[..., 2] - base[..., 2]).abs() > spec.r_z
+    phase = torch.where(far, 0, torch.where(off_level, 1, 2))
+    return base + observation.new_tensor(spec.targets)[phase], observation.new_tensor(spec.gains)[phase]
 
 
 def scripted_expert(task: str) -> Callable[[Any], Any]:
