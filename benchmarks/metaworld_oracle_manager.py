@@ -11,9 +11,13 @@ For a door-open / drawer-open run with a checkpoint, on the same held-out variat
 
 each as success rate and mean steps to success. Then, at the states the run's own agent reaches after ``--probe-at``
 steps, the run's manager critic Q_1(s, g) for g along ±σ on each axis and for the oracle's g: a flat row means the
-critic holds no preference there (it never saw what those subgoals lead to). It asserts nothing: it measures.
+critic holds no preference there (it never saw what those subgoals lead to). With ``--buffer``, what that critic
+was trained on: per block of the run's high-level replay buffer, the share of k-step segments that moved the task
+object (the drawer handle, the door handle: observation[4:7]) by more than 0.5 and 2 cm, and the segments' mean and
+largest manager reward. It asserts nothing: it measures.
 
     python benchmarks/metaworld_oracle_manager.py runs/mwln/runs/drawer_open-rbrs-q1-s0 --episodes 20
+    python benchmarks/metaworld_oracle_manager.py runs/fork/drawer-noise3 --buffer --block 4000
 """
 
 from __future__ import annotations
@@ -76,6 +80,27 @@ def manager_critic(cfg, agent, run_dir: Path):
     return agent.man_critics[0]
 
 
+def buffer_object_moves(cfg, run_dir: Path, block: int) -> None:
+    """Prints, per ``block`` segments of the saved high-level buffer (in storage order: oldest first until it
+    wraps), how often the manager's k-step segments moved the object: ‖o_{t+k}[4:7] − o_t[4:7]‖ > 0.5 and > 2 cm."""
+    from hrlfd.recipes.ant_common import make_buffers
+
+    buffer = make_buffers(cfg, torch.device("cpu"))["hl_buffer"]
+    load_checkpoint(run_dir, {"hl_buffer": buffer})
+    n = len(buffer)
+    data = buffer[:n]
+    moved = (data["next", "observation"][:, 4:7] - data["observation"][:, 4:7]).norm(dim=-1) * 100
+    reward = data["next", "reward"].reshape(n)
+    print(f"  high-level buffer: {n} segments; per block of {block}:")
+    print("    first segment  moved>0.5cm  moved>2cm  reward mean  reward max")
+    for i in range(0, n, block):
+        m, r = moved[i : i + block], reward[i : i + block]
+        print(
+            f"    {i:13d}  {float((m > 0.5).float().mean()):11.4f}  {float((m > 2).float().mean()):9.4f}"
+            f"  {float(r.mean()):11.3f}  {float(r.max()):10.3f}"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
@@ -83,6 +108,12 @@ def main() -> None:
     parser.add_argument(
         "--probe-at", type=int, default=150, help="steps of the run's own policy before the Q probe"
     )
+    parser.add_argument(
+        "--buffer",
+        action="store_true",
+        help="also read the run's high-level buffer: how often segments moved the object",
+    )
+    parser.add_argument("--block", type=int, default=4000, help="segments per row of --buffer")
     args = parser.parse_args()
     torch.set_num_threads(1)
     from hrlfd.recipes.ant_common import make_env
@@ -125,6 +156,8 @@ def main() -> None:
                 g[axis] = frac * scale[axis]
                 row.append(f"{frac * float(scale[axis]) * 100:+.1f}cm {q(g):8.3f}")
             print(f"    g_{name}: " + "  ".join(row))
+    if args.buffer:
+        buffer_object_moves(cfg, args.run_dir, args.block)
 
 
 if __name__ == "__main__":
