@@ -28,6 +28,12 @@ is the Ant agent as it is):
 * the reachability radius m = k + the object's range in hand steps (:func:`reach_radius`: drawer 25, door 15), so
   that the single demo's region G_R contains the object of every held-out variation (with m = 10 the drawer's
   handle lay up to 17 cm from the demo's in evaluation rollouts, outside the region);
+* the manager explores with N(0, (0.6 σ)²) = 3 cm (``man_noise``), six times HRAC's 0.1 σ: with 0.5 cm a seed-0
+  drawer run held the handle for 185k frames and never opened it, while its controller opened 19 of 20 held-out
+  variations when given the scripted expert's hand targets as subgoals; its manager's critic was flat over every
+  ±5 cm subgoal at the handle, having seen a pull of more than 2 cm in at most 0.7 % of its segments
+  (``benchmarks/metaworld_oracle_manager.py --buffer``). A from-scratch seed-0 run with 3 cm opened 86 % of
+  held-out variations at 100k (``docs/results/``). The target-smoothing noises keep HRAC's 0.02 σ and 0.05 σ;
 * time-outs are not terminal (``time_limit_terminal`` false): Meta-World's observation has no clock, so a state at
   step 500 looks like any other and HRAC's Q3 convention would bias its value;
 * success from the env's ``("next", "success")``: the evaluation env stops an episode at its first success, so
@@ -152,7 +158,7 @@ class MetaWorldConfig(AntConfig):
     """The Ant recipes' knobs (:class:`~hrlfd.recipes.ant_common.AntConfig`) with Meta-World's defaults.
 
     None: from ``protocol`` (:data:`PROTOCOLS`), or — ``subgoal_scale`` and the manager's noises — from k and the
-    workspace (module doc; the noises keep HRAC's ratios to the scale: 0.1, 0.02, 0.05).
+    workspace (module doc; exploration 0.6 σ, six times HRAC's ratio; target smoothing HRAC's 0.02 σ, clipped at 0.05 σ).
     """
 
     recipe: str = "door_open"
@@ -223,7 +229,7 @@ class MetaWorldConfig(AntConfig):
             low, high = HAND_WORKSPACE.get(self.recipe, HAND_WORKSPACE["door_open"])
             half = min(h - lo for lo, h in zip(low, high)) / 2
             self.subgoal_scale = round(min(self.k * HAND_STEP, half), 6)
-        for key, ratio in (("man_noise", 0.1), ("man_policy_noise", 0.02), ("man_noise_clip", 0.05)):
+        for key, ratio in (("man_noise", 0.6), ("man_policy_noise", 0.02), ("man_noise_clip", 0.05)):
             if getattr(self, key) is None and self.subgoal_scale is not None:
                 setattr(self, key, ratio * self.subgoal_scale)
         super().validate()

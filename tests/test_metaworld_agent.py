@@ -119,6 +119,11 @@ def test_quality_one_is_a_suboptimal_demo(task):
 def test_agent_on_hand_xyz_sees_the_full_state_and_fits_the_workspace():
     cfg = parse_config(door_open.Config, ["hidden=16", "device=cpu", "algo=hrac"])
     assert cfg.subgoal_scale == pytest.approx(0.05) and cfg.max_steps == 25 and cfg.eval_steps == 50
+    assert cfg.man_noise == pytest.approx(0.03) and cfg.man_noise_clip == pytest.approx(
+        0.0025
+    )  # 0.6 σ, 0.05 σ
+    hrac_noise = parse_config(door_open.Config, ["algo=hrac", "man_noise=0.005"])
+    assert hrac_noise.man_noise == 0.005  # an explicit value wins over the derived one
     std = parse_config(door_open.Config, ["protocol=standard", "algo=hrac"])
     assert std.max_steps == std.eval_steps == 500
     agent = door_open.make_agent(cfg, torch.device("cpu"))
