@@ -280,6 +280,45 @@ def test_heatmaps_and_paths(runs: list[Path], tmp_path: Path, captured: list) ->
     assert demo_line.get_linewidth() > 2 * ax.collections[0].get_linewidths()[0]
 
 
+def test_continuous_paths_are_drawn_in_world_xy_over_the_arena(tmp_path: Path, captured: list) -> None:
+    """Ant Maze: torso (x, y) over the U's blocks with the goal and its radius; the demo's (T, 30) states give
+    their first two columns, one point per step. Meta-World: the hand from above, no arena."""
+    from matplotlib.patches import Circle, Rectangle
+
+    from hrlfd.envs.ant_model import maze_walls
+
+    d = _write_run(tmp_path, "ant", algo="rbrs", seed=0, demo="ant_maze_q4", recipe="ant_maze")
+    t = torch.linspace(0, 1, 40)[:, None]
+    route = torch.cat([16 * t, 0 * t], -1)  # along the first corridor
+    paths = torch.stack([route + 0.1 * k for k in range(3)])
+    torch.save({"paths": paths, "mask": torch.ones(3, 40, dtype=torch.bool)}, d / "eval_paths.pt")
+    states = torch.randn(25, 30)
+    states[:, :2] = torch.stack([torch.full((25,), 16.0), torch.linspace(0, 16, 25)], -1)
+    torch.save({"states": states}, d / "demo.pt")
+    _assert_png(plot_paths(d, tmp_path / "ant.png"))
+    ax = captured[-1].axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["agent (3 episodes)", "demonstration", "start", "goal", "success radius 5"]
+    boxes = sorted((r.get_x(), r.get_y(), r.get_width()) for r in ax.patches if isinstance(r, Rectangle))
+    assert boxes == sorted((w.pos[0] - 4, w.pos[1] - 4, 8.0) for w in maze_walls())
+    circle = next(c for c in ax.patches if isinstance(c, Circle))
+    assert tuple(circle.center) == (0.0, 16.0) and circle.radius == 5.0
+    segs = ax.collections[0].get_segments()
+    np.testing.assert_allclose(segs[2], paths[2].numpy(), rtol=1e-6)  # world coordinates, not jittered
+    demo_line = next(ln for ln in ax.get_lines() if ln.get_label() == "demonstration")
+    np.testing.assert_allclose(demo_line.get_xydata(), states[:, :2].numpy(), rtol=1e-6)
+    start = next(ln for ln in ax.get_lines() if ln.get_label() == "start")
+    np.testing.assert_allclose(start.get_xydata()[0], [0.1, 0.1], rtol=1e-5)  # the episodes' mean first point
+
+    mw = _write_run(tmp_path, "mw", algo="rbrs", seed=0, demo="d.pt", recipe="drawer_open")
+    hand = torch.tensor([[0.0, 0.6, 0.2], [0.05, 0.7, 0.15], [0.1, 0.75, 0.1]])
+    torch.save({"paths": hand[None], "mask": torch.ones(1, 3, dtype=torch.bool)}, mw / "eval_paths.pt")
+    _assert_png(plot_paths(mw, tmp_path / "mw.png"), min_bytes=2000)
+    ax = captured[-1].axes[0]
+    assert not ax.patches and ax.get_xlabel() == "hand x (m)"
+    np.testing.assert_allclose(ax.collections[0].get_segments()[0], hand[:, :2].numpy(), rtol=1e-6)
+
+
 def test_plot_runs_writes_all_figures(runs: list[Path], tmp_path: Path) -> None:
     _add_maze_files(runs[0])
     _add_maze_files(runs[1], demo=False)

@@ -1,13 +1,14 @@
-"""Figures from training run directories: learning curves with 95% intervals, Maze heatmaps and paths.
+"""Figures from training run directories: learning curves with 95% intervals, Maze heatmaps, evaluation paths.
 
 A run directory holds ``config.yaml`` (``recipe``, ``algo``, ``seed``, ``demo``), ``metrics.csv`` (one row per
-evaluation: ``frames``, ``wall_s``, ``eval_reward``, ``eval_success``, ...) and, for the Maze, optionally
-``visits.pt`` (visitation counts at 0/50/100% of training), ``eval_paths.pt`` (the final evaluation's paths) and
-``demo.pt`` (the demonstration, key ``"states"``).
+evaluation: ``frames``, ``wall_s``, ``eval_reward``, ``eval_success``, ...) and optionally ``eval_paths.pt`` (the
+final evaluation's paths: Maze cells, or the continuous tasks' goal-space coordinates), ``demo.pt`` (the
+demonstration, key ``"states"``) and, for the Maze, ``visits.pt`` (visitation counts at 0/50/100% of training).
 
 Every figure is a :class:`matplotlib.figure.Figure` rendered by the Agg canvas: pyplot is never imported, so
 nothing needs a display, no global figure state is kept and plotting from a training process leaks nothing.
-:mod:`hrlfd.envs.maze` (which pulls in TorchRL) is imported only by the Maze figures.
+:mod:`hrlfd.envs.maze` (which pulls in TorchRL) is imported only by the Maze figures, the MuJoCo arenas only by
+the Ant paths.
 """
 
 from __future__ import annotations
@@ -360,13 +361,17 @@ def plot_heatmaps(run_dir: str | Path, out_path: str | Path) -> Path | None:
 def plot_paths(run_dir: str | Path, out_path: str | Path) -> Path | None:
     """The final evaluation's paths (thin, translucent, slightly jittered) over the demonstration (thick).
 
-    Reads ``run_dir/eval_paths.pt`` and, if present, ``run_dir/demo.pt``; start and goal are marked.
+    Reads ``run_dir/eval_paths.pt`` and, if present, ``run_dir/demo.pt``; start and goal are marked. Maze runs are
+    drawn on the grid; the other recipes in world (x, y) over their arena (:func:`world_arena`), unjittered.
     Returns None if eval_paths.pt is missing.
     """
     run_dir = Path(run_dir)
     data = _load_pt(run_dir / "eval_paths.pt")
     if data is None:
         return None
+    recipe = str(_load_config(run_dir).get("recipe", "maze"))
+    if recipe != "maze":
+        return _plot_world_paths(run_dir, data, recipe, out_path)
     from hrlfd.envs.maze import wall_grid
 
     paths = _np(data["paths"]).astype(np.float64)
@@ -401,6 +406,73 @@ def plot_paths(run_dir: str | Path, out_path: str | Path) -> Path | None:
         ax.plot(states[:, 1], states[:, 0], color="tab:red", lw=3.5, alpha=0.85, label="demonstration")
     _mark_start_goal(ax)
     _style_maze_axes(ax, walls.shape)
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title(f"Evaluation paths: {run_label(run_dir)} ({run_dir.name})")
+    return _save(fig, out_path)
+
+
+def world_arena(recipe: str) -> tuple[tuple[Any, ...], tuple[float, float] | None, float]:
+    """``(walls, evaluation goal, success radius)`` of a continuous task in world (x, y): the Ant Maze's U blocks,
+    goal (0, 16) and radius 5; the Ant Gather's four walls; nothing for Meta-World (its goal varies per variation).
+    Walls are :class:`hrlfd.envs.ant_model.WallBox` (centre ``pos``, half-sizes ``size``)."""
+    if recipe == "ant_maze":
+        from hrlfd.envs.ant_maze import ANT_MAZE_EVAL_GOAL, ANT_MAZE_SUCCESS_DISTANCE
+        from hrlfd.envs.ant_model import maze_walls
+
+        return maze_walls(), ANT_MAZE_EVAL_GOAL, ANT_MAZE_SUCCESS_DISTANCE
+    if recipe == "ant_gather":
+        from hrlfd.envs.ant_model import gather_walls
+
+        return gather_walls(), None, 0.0
+    return (), None, 0.0
+
+
+def _plot_world_paths(run_dir: Path, data: dict[str, Any], recipe: str, out_path: str | Path) -> Path:
+    """:func:`plot_paths` for the continuous tasks: paths (N, T, D) and the demo's states drawn as their world
+    (x, y) — the ant's torso, Meta-World's hand from above — over the arena of :func:`world_arena`."""
+    from matplotlib.patches import Circle, Rectangle
+
+    paths = _np(data["paths"]).astype(np.float64)
+    if paths.ndim == 2:
+        paths = paths[None]
+    if paths.ndim != 3 or paths.shape[-1] < 2:
+        raise ValueError(f"eval paths should be (N, T, D ≥ 2), got shape {paths.shape}")
+    mask = _np(data["mask"]).astype(bool) if "mask" in data else np.ones(paths.shape[:2], dtype=bool)
+    mask = mask.reshape(paths.shape[:2])
+    walls, goal, radius = world_arena(recipe)
+    fig = Figure(figsize=(6.4, 4.8), dpi=110, layout="constrained")
+    ax = fig.add_subplot()
+    for w in walls:
+        corner = (w.pos[0] - w.size[0], w.pos[1] - w.size[1])
+        ax.add_patch(Rectangle(corner, 2 * w.size[0], 2 * w.size[1], color="#404040", lw=0))
+    segments = []
+    for path, keep in zip(paths, mask):
+        xy = path[keep][:, :2]
+        xy = xy[np.isfinite(xy).all(-1)]
+        if len(xy):
+            segments.append(xy if len(xy) > 1 else np.repeat(xy, 2, axis=0))
+    n = len(segments)
+    if segments:
+        alpha = float(np.clip(8.0 / n, 0.15, 0.8))
+        ax.add_collection(LineCollection(segments, colors="tab:blue", linewidths=0.9, alpha=alpha))
+        ax.plot([], [], color="tab:blue", lw=0.9, label=f"agent ({n} episodes)")
+    demo = _load_pt(run_dir / "demo.pt")
+    if demo is not None and "states" in demo:
+        states = _np(demo["states"]).astype(np.float64)
+        ax.plot(states[:, 0], states[:, 1], color="tab:red", lw=2.5, alpha=0.8, label="demonstration")
+    if segments:
+        start = np.mean([seg[0] for seg in segments], axis=0)
+        ax.plot(*start, marker="o", ms=9, color="tab:green", mec="k", ls="", label="start")
+    if goal is not None:
+        ax.plot(*goal, marker="*", ms=14, color="gold", mec="k", ls="", label="goal")
+        ax.add_patch(
+            Circle(goal, radius, fill=False, ls="--", color="goldenrod", label=f"success radius {radius:g}")
+        )
+    ax.autoscale_view()
+    ax.set_aspect("equal", adjustable="datalim")  # the box keeps its size, so the legend beside it fits
+    hand = recipe not in ("ant_maze", "ant_gather")
+    ax.set_xlabel("hand x (m)" if hand else "x")
+    ax.set_ylabel("hand y (m)" if hand else "y")
     ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(f"Evaluation paths: {run_label(run_dir)} ({run_dir.name})")
     return _save(fig, out_path)
