@@ -32,8 +32,9 @@ is the Ant agent as it is):
   drawer run held the handle for 185k frames and never opened it, while its controller opened 19 of 20 held-out
   variations when given the scripted expert's hand targets as subgoals; its manager's critic was flat over every
   ±5 cm subgoal at the handle, having seen a pull of more than 2 cm in at most 0.7 % of its segments
-  (``benchmarks/metaworld_oracle_manager.py --buffer``). A from-scratch seed-0 run with 3 cm opened 86 % of
-  held-out variations at 100k (``docs/results/``). The target-smoothing noises keep HRAC's 0.02 σ and 0.05 σ;
+  (``benchmarks/metaworld_oracle_manager.py --buffer``). From scratch with 3 cm, seed 0 opened 86 % of held-out
+  drawer variations at 100k and 84 % of the door's at 210k (``docs/results/``). The target-smoothing noises keep
+  HRAC's 0.02 σ and 0.05 σ;
 * time-outs are not terminal (``time_limit_terminal`` false): Meta-World's observation has no clock, so a state at
   step 500 looks like any other and HRAC's Q3 convention would bias its value;
 * success from the env's ``("next", "success")``: the evaluation env stops an episode at its first success, so
