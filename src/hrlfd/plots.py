@@ -306,11 +306,18 @@ def _draw_walls(ax: Any, walls: np.ndarray) -> None:
     )
 
 
-def _mark_start_goal(ax: Any) -> None:
-    from hrlfd.envs.maze import MAZE_GOAL, MAZE_START
+def _mark_start_goal(
+    ax: Any, start: Sequence[float] | None = None, goal: Sequence[float] | None = None
+) -> None:
+    """Start and goal markers at (x, y); by default the Maze's, whose (row, col) cells are drawn as (col, row)."""
+    if start is None and goal is None:
+        from hrlfd.envs.maze import MAZE_GOAL, MAZE_START
 
-    ax.plot(MAZE_START[1], MAZE_START[0], marker="o", ms=9, color="tab:green", mec="k", ls="", label="start")
-    ax.plot(MAZE_GOAL[1], MAZE_GOAL[0], marker="*", ms=14, color="gold", mec="k", ls="", label="goal")
+        start, goal = (MAZE_START[1], MAZE_START[0]), (MAZE_GOAL[1], MAZE_GOAL[0])
+    if start is not None:
+        ax.plot(*start, marker="o", ms=9, color="tab:green", mec="k", ls="", label="start")
+    if goal is not None:
+        ax.plot(*goal, marker="*", ms=14, color="gold", mec="k", ls="", label="goal")
 
 
 def _style_maze_axes(ax: Any, shape: tuple[int, int]) -> None:
@@ -358,6 +365,18 @@ def plot_heatmaps(run_dir: str | Path, out_path: str | Path) -> Path | None:
     return _save(fig, out_path)
 
 
+def _read_paths(data: dict[str, Any], grid: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``eval_paths.pt``'s ``(paths (N, T, D), mask (N, T))``; D = 2 on the Maze grid, D ≥ 2 elsewhere."""
+    paths = _np(data["paths"]).astype(np.float64)
+    if paths.ndim == 2:
+        paths = paths[None]
+    if paths.ndim != 3 or (paths.shape[-1] != 2 if grid else paths.shape[-1] < 2):
+        want = "(N, T, 2)" if grid else "(N, T, D ≥ 2)"
+        raise ValueError(f"eval paths should be {want}, got shape {paths.shape}")
+    mask = _np(data["mask"]).astype(bool) if "mask" in data else np.ones(paths.shape[:2], dtype=bool)
+    return paths, mask.reshape(paths.shape[:2])
+
+
 def plot_paths(run_dir: str | Path, out_path: str | Path) -> Path | None:
     """The final evaluation's paths (thin, translucent, slightly jittered) over the demonstration (thick).
 
@@ -374,13 +393,7 @@ def plot_paths(run_dir: str | Path, out_path: str | Path) -> Path | None:
         return _plot_world_paths(run_dir, data, recipe, out_path)
     from hrlfd.envs.maze import wall_grid
 
-    paths = _np(data["paths"]).astype(np.float64)
-    if paths.ndim == 2:
-        paths = paths[None]
-    if paths.ndim != 3 or paths.shape[-1] != 2:
-        raise ValueError(f"eval paths should be (N, T, 2), got shape {paths.shape}")
-    mask = _np(data["mask"]).astype(bool) if "mask" in data else np.ones(paths.shape[:2], dtype=bool)
-    mask = mask.reshape(paths.shape[:2])
+    paths, mask = _read_paths(data, grid=True)
     walls = wall_grid().numpy()
     fig = Figure(figsize=(7.0, 4.6), dpi=110, layout="constrained")
     ax = fig.add_subplot()
@@ -432,13 +445,7 @@ def _plot_world_paths(run_dir: Path, data: dict[str, Any], recipe: str, out_path
     (x, y) — the ant's torso, Meta-World's hand from above — over the arena of :func:`world_arena`."""
     from matplotlib.patches import Circle, Rectangle
 
-    paths = _np(data["paths"]).astype(np.float64)
-    if paths.ndim == 2:
-        paths = paths[None]
-    if paths.ndim != 3 or paths.shape[-1] < 2:
-        raise ValueError(f"eval paths should be (N, T, D ≥ 2), got shape {paths.shape}")
-    mask = _np(data["mask"]).astype(bool) if "mask" in data else np.ones(paths.shape[:2], dtype=bool)
-    mask = mask.reshape(paths.shape[:2])
+    paths, mask = _read_paths(data, grid=False)
     walls, goal, radius = world_arena(recipe)
     fig = Figure(figsize=(6.4, 4.8), dpi=110, layout="constrained")
     ax = fig.add_subplot()
@@ -460,11 +467,10 @@ def _plot_world_paths(run_dir: Path, data: dict[str, Any], recipe: str, out_path
     if demo is not None and "states" in demo:
         states = _np(demo["states"]).astype(np.float64)
         ax.plot(states[:, 0], states[:, 1], color="tab:red", lw=2.5, alpha=0.8, label="demonstration")
-    if segments:
-        start = np.mean([seg[0] for seg in segments], axis=0)
-        ax.plot(*start, marker="o", ms=9, color="tab:green", mec="k", ls="", label="start")
+    start = np.mean([seg[0] for seg in segments], axis=0) if segments else None
+    if start is not None or goal is not None:
+        _mark_start_goal(ax, start, goal)
     if goal is not None:
-        ax.plot(*goal, marker="*", ms=14, color="gold", mec="k", ls="", label="goal")
         ax.add_patch(
             Circle(goal, radius, fill=False, ls="--", color="goldenrod", label=f"success radius {radius:g}")
         )
