@@ -70,23 +70,20 @@ class PController(TensorDictModuleBase):
         return tensordict.set("action", torch.cat([(self.gain * g).clamp(-1, 1), grip], -1))
 
 
-def manager_critic(cfg, agent, run_dir: Path):
-    """The run's first manager critic with its saved weights (``load_agent`` restores the policies only)."""
+def manager_critic(cfg, agent, run_dir: Path, state: dict):
+    """The run's first manager critic with its weights from the checkpoint ``state`` (``load_agent`` restores the
+    policies only)."""
     from hrlfd.recipes.ant_common import load_task_demo, make_losses
 
     demo = load_task_demo(cfg, run_dir / "demo.pt") if cfg.uses_demo else None
     losses = make_losses(cfg, agent, demo, "cpu")
-    losses.manager.load_state_dict(load_checkpoint(run_dir)["modules"]["manager_loss"])
+    losses.manager.load_state_dict(state["modules"]["manager_loss"])
     return agent.man_critics[0]
 
 
-def buffer_object_moves(cfg, run_dir: Path, block: int) -> None:
-    """Prints, per ``block`` segments of the saved high-level buffer (in storage order: oldest first until it
+def buffer_object_moves(buffer, block: int) -> None:
+    """Prints, per ``block`` segments of the saved high-level ``buffer`` (in storage order: oldest first until it
     wraps), how often the manager's k-step segments moved the object: ‖o_{t+k}[4:7] − o_t[4:7]‖ > 0.5 and > 2 cm."""
-    from hrlfd.recipes.ant_common import make_buffers
-
-    buffer = make_buffers(cfg, torch.device("cpu"))["hl_buffer"]
-    load_checkpoint(run_dir, {"hl_buffer": buffer})
     n = len(buffer)
     data = buffer[:n]
     moved = (data["next", "observation"][:, 4:7] - data["observation"][:, 4:7]).norm(dim=-1) * 100
@@ -135,7 +132,12 @@ def main() -> None:
         res = evaluate(make_env(cfg, args.episodes, seed, evaluate=True), policy, cfg.eval_steps, goal_dim=3)
         print(f"  {name:32s} success {res.success:.2f}  steps to success {res.success_steps:.0f}")
 
-    critic = manager_critic(cfg, agent, args.run_dir)
+    buffers = {}
+    if args.buffer:
+        from hrlfd.recipes.ant_common import make_buffers
+
+        buffers["hl_buffer"] = make_buffers(cfg, torch.device("cpu"))["hl_buffer"]
+    critic = manager_critic(cfg, agent, args.run_dir, load_checkpoint(args.run_dir, buffers))
     torch.manual_seed(seed)
     env = make_env(cfg, args.episodes, seed, evaluate=False)
     with torch.no_grad():
@@ -157,7 +159,7 @@ def main() -> None:
                 row.append(f"{frac * float(scale[axis]) * 100:+.1f}cm {q(g):8.3f}")
             print(f"    g_{name}: " + "  ".join(row))
     if args.buffer:
-        buffer_object_moves(cfg, args.run_dir, args.block)
+        buffer_object_moves(buffers["hl_buffer"], args.block)
 
 
 if __name__ == "__main__":
