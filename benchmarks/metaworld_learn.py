@@ -8,9 +8,15 @@ and the demo's measured success rate and mean steps to success. It asserts nothi
 
     python benchmarks/metaworld_learn.py --tasks drawer_open door_open --seeds 0 1 2 --frames 12500 --quality 3
 
-Runs go one after the other in this process (Meta-World steps on one core); a finished run is not redone, and an
-interrupted one (SIGTERM saves a checkpoint) continues from its latest checkpoint when the same command is run again.
-The wall time in the table is this invocation's.
+With ``--jobs 1`` (the default) runs go one after the other in this process (a run trains on one core); with
+``--jobs N`` each task × seed is its own ``metaworld_learn.py`` process, N at a time, logging to
+``--out/<run>.log``; SIGINT/SIGTERM reach every run. A finished run is not redone, and an interrupted one (SIGTERM
+saves a checkpoint) continues from its latest checkpoint when the same command is run again. The wall time in the
+table is this invocation's. Under the table, per task: the median over seeds of the frames to the issue's target
+(drawer ≥ 90 %, door ≥ 80 %), a seed that never reached it counting as ∞.
+
+    python benchmarks/metaworld_learn.py --tasks drawer_open door_open --seeds 0 1 2 --frames 300000 --quality 1 \
+        --protocol standard --jobs 6 --out runs/mw
 """
 
 from __future__ import annotations
@@ -18,11 +24,17 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import signal
+import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import torch
+from maze_compare import median_ci  # the sibling benchmark's median with unreached seeds as ∞
+
+TARGET = {"drawer_open": 0.9, "door_open": 0.8}  # the issue's success targets
 
 
 def frames_to(rows: list[dict[str, str]], threshold: float) -> int | None:
@@ -33,21 +45,24 @@ def frames_to(rows: list[dict[str, str]], threshold: float) -> int | None:
     return None
 
 
+def run_name(task: str, seed: int, args: argparse.Namespace) -> str:
+    return f"{task}-{args.algo}-q{args.quality}-s{seed}"
+
+
 def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[str, object]:
     import importlib
 
     from hrlfd.cli import resume_training
     from hrlfd.config import parse_config
-    from hrlfd.data.demo import load_demo, save_demo
+    from hrlfd.data.demo import save_demo
     from hrlfd.data.metaworld_demos import make_demo, register_metaworld_validators
 
     module = importlib.import_module(f"hrlfd.recipes.{task}")
-    run_dir = out / "runs" / f"{task}-{args.algo}-q{args.quality}-s{seed}"
+    run_dir = out / "runs" / run_name(task, seed, args)
     demo_path = out / "demos" / f"{task}_q{args.quality}_s{seed}.pt"
     if not demo_path.is_file():
         save_demo(make_demo(task, args.quality, seed), demo_path)
     register_metaworld_validators()
-    meta = load_demo(demo_path).metadata
     t0 = time.perf_counter()
     finished = (run_dir / "curve.png").is_file()  # written when a run finishes
     if not finished and (run_dir / "config.yaml").is_file():  # interrupted: on from its latest checkpoint
@@ -69,20 +84,100 @@ def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[s
         if args.eval_every:
             overrides.append(f"eval_every={args.eval_every}")
         module.train(parse_config(module.Config, overrides))
-    wall = time.perf_counter() - t0
-    with open(run_dir / "metrics.csv", newline="") as f:
+    return result(out, task, seed, args, time.perf_counter() - t0)
+
+
+def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: float) -> dict[str, object]:
+    """One table row from the run's ``metrics.csv`` and its demo's metadata."""
+    from hrlfd.data.demo import load_demo
+    from hrlfd.data.metaworld_demos import register_metaworld_validators
+
+    register_metaworld_validators()
+    meta = load_demo(out / "demos" / f"{task}_q{args.quality}_s{seed}.pt").metadata
+    with open(out / "runs" / run_name(task, seed, args) / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
+    best = max(rows, key=lambda r: float(r["eval_success"])) if rows else None
+    best_steps = math.nan
+    if best and float(best["eval_success"]) > 0:  # eval_steps averages all episodes, failures at full length
+        import importlib
+
+        from hrlfd.config import parse_config
+
+        module = importlib.import_module(f"hrlfd.recipes.{task}")
+        horizon = parse_config(module.Config, [f"protocol={args.protocol}"]).eval_steps
+        s = float(best["eval_success"])
+        best_steps = (float(best["eval_steps"]) - (1 - s) * horizon) / s
     return {
         "task": task,
         "seed": seed,
+        "frames": int(rows[-1]["frames"]) if rows else 0,
         "frames_80": frames_to(rows, 0.8),
         "frames_90": frames_to(rows, 0.9),
+        "best_success": float(best["eval_success"]) if best else math.nan,
+        "best_success_steps": best_steps,
         "final_success": float(rows[-1]["eval_success"]) if rows else math.nan,
         "wall_s": round(wall, 1),
         "demo_success_rate": meta["success_rate"],
         "demo_mean_steps": meta["mean_success_steps"],
         "demo_steps": meta["steps"],
     }
+
+
+def run_parallel(args: argparse.Namespace) -> list[dict[str, object]]:
+    """Every task × seed as ``metaworld_learn.py --jobs 1`` in a subprocess, ``args.jobs`` at a time; SIGINT/SIGTERM
+    are passed on to the running ones (each checkpoints) and then raise ``KeyboardInterrupt`` here; a run that fails
+    otherwise raises ``RuntimeError`` once all have ended."""
+    args.out.mkdir(parents=True, exist_ok=True)
+    live: dict[int, subprocess.Popen] = {}
+    stopping = []
+
+    def stop(signum, _frame) -> None:
+        stopping.append(signum)
+        for proc in list(live.values()):
+            proc.send_signal(signal.SIGTERM)
+
+    def one(task: str, seed: int) -> tuple[int, float]:
+        if stopping:
+            return 130, 0.0
+        cmd = [sys.executable, __file__, "--tasks", task, "--seeds", str(seed), "--jobs", "1"]
+        cmd += ["--frames", str(args.frames), "--quality", str(args.quality), "--algo", args.algo]
+        cmd += ["--protocol", args.protocol, "--eval-every", str(args.eval_every)]
+        cmd += ["--eval-episodes", str(args.eval_episodes), "--out", str(args.out), *args.extra]
+        t0 = time.perf_counter()
+        with open(args.out / f"{run_name(task, seed, args)}.log", "a") as log:
+            proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+            live[proc.pid] = proc
+            if stopping:  # the signal came while this one was starting
+                proc.send_signal(signal.SIGTERM)
+            code = proc.wait()
+            del live[proc.pid]
+        return code, time.perf_counter() - t0
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        jobs = [(task, seed) for task in args.tasks for seed in args.seeds]
+        with ThreadPoolExecutor(args.jobs) as pool:
+            done = list(pool.map(lambda j: one(*j), jobs))
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    if stopping:
+        raise KeyboardInterrupt(signal.Signals(stopping[0]).name)
+    failed = [f"{run_name(*j, args)} (exit {code})" for j, (code, _) in zip(jobs, done) if code != 0]
+    if failed:
+        raise RuntimeError(f"{', '.join(failed)}; see their logs in {args.out}")
+    return [result(args.out, *j, args, wall) for j, (_, wall) in zip(jobs, done)]
+
+
+def medians(results: list[dict[str, object]]) -> str:
+    """Per task, the median over seeds of the frames to the issue's target (unreached = ∞)."""
+    lines = []
+    for task in dict.fromkeys(r["task"] for r in results):
+        rows = [r for r in results if r["task"] == task]
+        key = f"frames_{round(TARGET[task] * 100)}"
+        xs = [math.nan if r[key] is None else float(r[key]) for r in rows]
+        lines.append(f"{task}: frames to ≥ {TARGET[task]:.0%}, median of {len(rows)} seeds: {median_ci(xs)}")
+    return "\n".join(lines)
 
 
 def table(results: list[dict[str, object]]) -> str:
@@ -110,16 +205,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-every", type=int, default=0, help="0: the protocol's")
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--out", type=Path, default=Path("bench_metaworld"))
+    p.add_argument("--jobs", type=int, default=1, help="runs in parallel processes, one core each")
     p.add_argument("extra", nargs="*", help="more recipe overrides, key=value")
     args = p.parse_args(argv)
+    if args.jobs < 1:
+        p.error(f"--jobs must be ≥ 1, got {args.jobs}")
     torch.set_num_threads(1)
     try:
-        results = [run_one(args.out, task, seed, args) for task in args.tasks for seed in args.seeds]
+        if args.jobs > 1:
+            results = run_parallel(args)
+        else:
+            results = [run_one(args.out, task, seed, args) for task in args.tasks for seed in args.seeds]
     except KeyboardInterrupt as e:  # SIGINT/SIGTERM: the run saved a checkpoint; this command continues it
         print(f"metaworld_learn: interrupted: {e}; run the same command again to continue", file=sys.stderr)
         return 130
+    except RuntimeError as e:
+        print(f"metaworld_learn: failed: {e}", file=sys.stderr)
+        return 1
     args.out.mkdir(parents=True, exist_ok=True)
-    text = table(results)
+    text = table(results) + "\n\n" + medians(results)
     (args.out / "table.md").write_text(text + "\n")
     with open(args.out / "table.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(results[0]))
