@@ -93,7 +93,8 @@ def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: floa
     from hrlfd.data.metaworld_demos import register_metaworld_validators
 
     register_metaworld_validators()
-    meta = load_demo(out / "demos" / f"{task}_q{args.quality}_s{seed}.pt").metadata
+    demo_path = out / "demos" / f"{task}_q{args.quality}_s{seed}.pt"
+    meta = load_demo(demo_path).metadata
     with open(out / "runs" / run_name(task, seed, args) / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     best = max(rows, key=lambda r: float(r["eval_success"])) if rows else None
@@ -104,7 +105,7 @@ def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: floa
         from hrlfd.config import parse_config
 
         module = importlib.import_module(f"hrlfd.recipes.{task}")
-        horizon = parse_config(module.Config, [f"protocol={args.protocol}"]).eval_steps
+        horizon = parse_config(module.Config, [f"protocol={args.protocol}", f"demo={demo_path}"]).eval_steps
         s = float(best["eval_success"])
         best_steps = (float(best["eval_steps"]) - (1 - s) * horizon) / s
     return {
