@@ -49,6 +49,10 @@ def run_name(task: str, seed: int, args: argparse.Namespace) -> str:
     return f"{task}-{args.algo}-q{args.quality}-s{seed}"
 
 
+def demo_file(out: Path, task: str, seed: int, args: argparse.Namespace) -> Path:
+    return out / "demos" / f"{task}_q{args.quality}_s{seed}.pt"
+
+
 def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[str, object]:
     import importlib
 
@@ -59,7 +63,7 @@ def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[s
 
     module = importlib.import_module(f"hrlfd.recipes.{task}")
     run_dir = out / "runs" / run_name(task, seed, args)
-    demo_path = out / "demos" / f"{task}_q{args.quality}_s{seed}.pt"
+    demo_path = demo_file(out, task, seed, args)
     if not demo_path.is_file():
         save_demo(make_demo(task, args.quality, seed), demo_path)
     register_metaworld_validators()
@@ -93,7 +97,7 @@ def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: floa
     from hrlfd.data.metaworld_demos import register_metaworld_validators
 
     register_metaworld_validators()
-    demo_path = out / "demos" / f"{task}_q{args.quality}_s{seed}.pt"
+    demo_path = demo_file(out, task, seed, args)
     meta = load_demo(demo_path).metadata
     with open(out / "runs" / run_name(task, seed, args) / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
