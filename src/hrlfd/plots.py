@@ -306,14 +306,15 @@ def _draw_walls(ax: Any, walls: np.ndarray) -> None:
     )
 
 
-def _mark_start_goal(
-    ax: Any, start: Sequence[float] | None = None, goal: Sequence[float] | None = None
-) -> None:
-    """Start and goal markers at (x, y); by default the Maze's, whose (row, col) cells are drawn as (col, row)."""
-    if start is None and goal is None:
-        from hrlfd.envs.maze import MAZE_GOAL, MAZE_START
+def _maze_start_goal() -> tuple[tuple[int, int], tuple[int, int]]:
+    """The Maze's start and goal as plot (x, y): its (row, col) cells are drawn as (col, row)."""
+    from hrlfd.envs.maze import MAZE_GOAL, MAZE_START
 
-        start, goal = (MAZE_START[1], MAZE_START[0]), (MAZE_GOAL[1], MAZE_GOAL[0])
+    return (MAZE_START[1], MAZE_START[0]), (MAZE_GOAL[1], MAZE_GOAL[0])
+
+
+def _mark_start_goal(ax: Any, start: Sequence[float] | None, goal: Sequence[float] | None) -> None:
+    """Start and goal markers at (x, y); either may be None (not drawn)."""
     if start is not None:
         ax.plot(*start, marker="o", ms=9, color="tab:green", mec="k", ls="", label="start")
     if goal is not None:
@@ -356,7 +357,7 @@ def plot_heatmaps(run_dir: str | Path, out_path: str | Path) -> Path | None:
         im = ax.imshow(logc[j], cmap="viridis", vmin=0.0, vmax=vmax, interpolation="nearest")
         if walls.shape == logc.shape[1:]:
             _draw_walls(ax, walls)
-        _mark_start_goal(ax)
+        _mark_start_goal(ax, *_maze_start_goal())
         _style_maze_axes(ax, logc.shape[1:])
         frac = float(fractions[j]) if j < len(fractions) else math.nan
         ax.set_title(f"{frac:.0%} of training" if math.isfinite(frac) else f"panel {j}")
@@ -417,7 +418,7 @@ def plot_paths(run_dir: str | Path, out_path: str | Path) -> Path | None:
     if demo is not None and "states" in demo:
         states = _np(demo["states"]).astype(np.float64).reshape(-1, 2)
         ax.plot(states[:, 1], states[:, 0], color="tab:red", lw=3.5, alpha=0.85, label="demonstration")
-    _mark_start_goal(ax)
+    _mark_start_goal(ax, *_maze_start_goal())
     _style_maze_axes(ax, walls.shape)
     ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(f"Evaluation paths: {run_label(run_dir)} ({run_dir.name})")
@@ -468,8 +469,7 @@ def _plot_world_paths(run_dir: Path, data: dict[str, Any], recipe: str, out_path
         states = _np(demo["states"]).astype(np.float64)
         ax.plot(states[:, 0], states[:, 1], color="tab:red", lw=2.5, alpha=0.8, label="demonstration")
     start = np.mean([seg[0] for seg in segments], axis=0) if segments else None
-    if start is not None or goal is not None:
-        _mark_start_goal(ax, start, goal)
+    _mark_start_goal(ax, start, goal)
     if goal is not None:
         ax.add_patch(
             Circle(goal, radius, fill=False, ls="--", color="goldenrod", label=f"success radius {radius:g}")
