@@ -103,8 +103,10 @@ def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: floa
         rows = list(csv.DictReader(f))
     best = max(rows, key=lambda r: float(r["eval_success"])) if rows else None
     best_steps = math.nan
-    if best and float(best["eval_success"]) > 0:  # eval_steps averages all episodes, failures at full length
-        import importlib
+    if best and best.get("eval_success_steps"):  # the successful episodes' mean, logged per evaluation
+        best_steps = float(best["eval_success_steps"])
+    elif best and float(best["eval_success"]) > 0:  # rows from before that column: eval_steps averages all
+        import importlib  # episodes, failures at full length, so that mean is recovered from it
 
         from hrlfd.config import parse_config
 
@@ -118,6 +120,7 @@ def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: floa
         "frames": int(rows[-1]["frames"]) if rows else 0,
         "frames_80": frames_to(rows, 0.8),
         "frames_90": frames_to(rows, 0.9),
+        "frames_to_target": frames_to(rows, TARGET[task]),
         "best_success": float(best["eval_success"]) if best else math.nan,
         "best_success_steps": best_steps,
         "final_success": float(rows[-1]["eval_success"]) if rows else math.nan,
@@ -179,8 +182,7 @@ def medians(results: list[dict[str, object]]) -> str:
     lines = []
     for task in dict.fromkeys(r["task"] for r in results):
         rows = [r for r in results if r["task"] == task]
-        key = f"frames_{round(TARGET[task] * 100)}"
-        xs = [math.nan if r[key] is None else float(r[key]) for r in rows]
+        xs = [math.nan if r["frames_to_target"] is None else float(r["frames_to_target"]) for r in rows]
         lines.append(f"{task}: frames to ≥ {TARGET[task]:.0%}, median of {len(rows)} seeds: {median_ci(xs)}")
     return "\n".join(lines)
 

@@ -696,6 +696,7 @@ class AntTrainer(ResumableTrainer):
             "eval_reward": res.reward,
             "eval_success": success,
             "eval_steps": res.steps,
+            "eval_success_steps": res.success_steps if self.task.has_success else float("nan"),
             "adjacency_cells": len(self.graph),
             "ll_buffer": len(self.rbs["ll_buffer"]),
             "hl_buffer": len(self.rbs["hl_buffer"]),

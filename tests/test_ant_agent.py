@@ -405,7 +405,8 @@ def test_ant_gather_smoke_through_the_cli(tmp_path, capsys, monkeypatch):
     got = rows(run_dir)
     assert [int(r["frames"]) for r in got] == [200, 400]
     assert all(math.isfinite(float(r[n])) for r in got for n in LOSSES)
-    assert all(math.isnan(float(r["eval_success"] or "nan")) for r in got)  # Gather's metric is the return
+    for col in ("eval_success", "eval_success_steps"):  # Gather's metric is the return
+        assert all(math.isnan(float(r[col] or "nan")) for r in got), col
     cfg, agent = ant_gather.load_agent(run_dir)
     assert cfg.inner_dones and cfg.man_rew_scale == 1.0 and agent.manager.in_keys == ["observation"]
     assert cli.main(["eval", str(run_dir), "--episodes", "2"]) == 0

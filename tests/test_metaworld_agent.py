@@ -211,6 +211,9 @@ def test_smoke_both_tasks_both_protocols(tmp_path, demos, task, protocol, algo):
         assert 0.0 <= float(r["eval_success"]) <= 1.0
         assert int(r["hl_buffer"]) > 0 and int(r["ll_buffer"]) > 0
         assert float(r["eval_steps"]) <= cfg.eval_steps
+        succ_steps = float(r["eval_success_steps"])  # successful episodes only: none longer than all
+        assert math.isnan(succ_steps) == (float(r["eval_success"]) == 0), r
+        assert math.isnan(succ_steps) or 1 <= succ_steps <= float(r["eval_steps"])
     if algo in ("hrl_rs", "rbrs"):
         assert min(float(r["demo_potential"]) for r in got) > 0
     assert (run_dir / "curve.png").is_file()
