@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib
 import math
 import signal
 import subprocess
@@ -54,8 +55,6 @@ def demo_file(out: Path, task: str, seed: int, args: argparse.Namespace) -> Path
 
 
 def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[str, object]:
-    import importlib
-
     from hrlfd.cli import resume_training
     from hrlfd.config import parse_config
     from hrlfd.data.demo import save_demo
@@ -106,9 +105,7 @@ def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: floa
     if best and best.get("eval_success_steps"):  # the successful episodes' mean, logged per evaluation
         best_steps = float(best["eval_success_steps"])
     elif best and float(best["eval_success"]) > 0:  # rows from before that column: eval_steps averages all
-        import importlib  # episodes, failures at full length, so that mean is recovered from it
-
-        from hrlfd.config import parse_config
+        from hrlfd.config import parse_config  # episodes, failures at full length, so that mean is recovered
 
         module = importlib.import_module(f"hrlfd.recipes.{task}")
         horizon = parse_config(module.Config, [f"protocol={args.protocol}", f"demo={demo_path}"]).eval_steps

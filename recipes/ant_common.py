@@ -689,14 +689,15 @@ class AntTrainer(ResumableTrainer):
         check_params(self.modules(), f"frame {self.frames} (evaluation)")
         res = evaluate(self.eval_env, self.agent.eval_policy, cfg.eval_steps, goal_dim=self.task.goal_dim)
         wall = self.wall_s()
-        success = res.success if self.task.has_success else float("nan")  # Gather: the metric is the return
+        nan = float("nan")  # Gather: the metric is the return
+        success, success_steps = (res.success, res.success_steps) if self.task.has_success else (nan, nan)
         row = {
             "frames": self.frames,
             "wall_s": wall,
             "eval_reward": res.reward,
             "eval_success": success,
             "eval_steps": res.steps,
-            "eval_success_steps": res.success_steps if self.task.has_success else float("nan"),
+            "eval_success_steps": success_steps,
             "adjacency_cells": len(self.graph),
             "ll_buffer": len(self.rbs["ll_buffer"]),
             "hl_buffer": len(self.rbs["hl_buffer"]),
