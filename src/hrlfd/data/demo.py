@@ -345,6 +345,16 @@ def maze_reached_goal(demo: Demonstration) -> bool:
     return len(demo) < MAZE_MAX_STEPS and int(bfs_distances()[last[0], last[1]]) == 1
 
 
+def maze_reach_points(demo: Demonstration, append_goal: bool = True) -> torch.Tensor:
+    """The demo's goal-space states φ(s^D_j) for the reachability term, in time order. A demo that does not reach
+    the goal gets G appended as its last point when ``append_goal`` (paper §5.1: "if there are only incomplete
+    demonstrations, we could add the state of goal at the end")."""
+    points = demo.states[:, :2].float()
+    if append_goal and not maze_reached_goal(demo):
+        points = torch.cat([points, torch.tensor([MAZE_GOAL], dtype=torch.float32)])
+    return points
+
+
 def demo_return(demo: Demonstration) -> float | None:
     """The env return recomputed from the states, where the env allows it (else None).
 
@@ -443,6 +453,11 @@ def summarize_demo(demo: Demonstration) -> str:
         how = "recomputed from the states" + (f"; recorded {recorded}" if recorded is not None else "")
         lines.append(f"return: {ret:.2f} ({how}); reaches goal: {'yes' if reached else 'no'}")
         lines.append(f"path: {start} -> {end}")
+        if not reached:
+            lines.append(
+                f"incomplete: the goal {MAZE_GOAL} is appended to its states for the reachability term "
+                "(demo_append_goal=true, the default; false keeps the states as they are)"
+            )
     elif "return" in demo.metadata:
         lines.append(f"return: {demo.metadata['return']} (recorded)")
     if demo.metadata:

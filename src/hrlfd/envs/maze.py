@@ -218,3 +218,23 @@ def all_pairs_adjacent(k: int) -> torch.Tensor:
     cells = free_cells()
     dist = torch.stack([bfs_distances((int(r), int(c)))[cells[:, 0], cells[:, 1]] for r, c in cells])
     return (dist >= 0) & (dist <= k)
+
+
+def cell_distance_table() -> torch.Tensor:
+    """(H·W, H·W) float step distances between all grid cells (row-major ``r·W + c``), for exact d_st on the Maze.
+
+    Between free cells it is the BFS distance. A wall cell x stands for its nearest free cells N(x) (by Manhattan
+    distance o(x)): d(x, y) = o(x) + o(y) + min_{a∈N(x), b∈N(y)} d_BFS(a, b), so a subgoal in a wall costs the
+    steps to the free cells around it (and 0 to itself).
+    """
+    cells = free_cells()
+    bfs = torch.stack([bfs_distances((int(r), int(c)))[cells[:, 0], cells[:, 1]] for r, c in cells]).float()
+    h, w = MAZE_SHAPE
+    grid = torch.stack(torch.meshgrid(torch.arange(h), torch.arange(w), indexing="ij"), -1).reshape(-1, 2)
+    manhattan = (grid[:, None, :] - cells[None, :, :]).abs().sum(-1).float()  # (H·W, F)
+    offset = manhattan.amin(-1)
+    near = manhattan == offset[:, None]
+    inf = torch.tensor(float("inf"))
+    via = torch.where(near[:, :, None], bfs[None, :, :], inf).amin(1)  # (H·W, F): min over a ∈ N(x)
+    table = torch.where(near[None, :, :], via[:, None, :], inf).amin(-1)  # (H·W, H·W): min over b ∈ N(y)
+    return (table + offset[:, None] + offset[None, :]).fill_diagonal_(0.0)

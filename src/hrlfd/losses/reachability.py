@@ -1,0 +1,140 @@
+r"""HRLfD-RbRS's reachability term: the manager's subgoals kept within m steps of the demonstration (paper §4.1).
+
+The constrained objective :math:`\max_{\theta_h}\mathbb E[\sum_t \gamma^t r^h_{kt}]` s.t.
+:math:`d_{st}(s^D_{kt}, \phi^{-1}(g_{kt})) < m` is relaxed by reward shaping into
+
+.. math::
+    \max_{\theta_h}\ \mathbb E\Big[\sum_t \gamma^t \big(r^h_{kt} - \eta_1\,H(d_{kt}, m)\big)\Big],\qquad
+    d_{kt} = \min_{j \in \mathcal T_{kt}} d_{st}(s^D_j, \hat g_{kt}),\qquad H(x, c) = [x/c - 1]_+,
+
+with ĝ the subgoal in goal space. What this module leaves open is read three ways, each a switch:
+
+* the demo states :math:`\mathcal T_{kt}` the min runs over (``demo_set``): ``all`` of them; ``time``, those whose
+  index j lies within ``window`` of the segment's start time kt (the paper's time-indexed constraint); ``ahead``,
+  those from the one nearest φ(s_kt) to ``window`` indices after it (direction along the demo without a time lock:
+  an agent ahead of the demo is not pulled back);
+* the shortest-transition distance d_st (``distance``): ``psi``, the adjacency network's estimate
+  :math:`\tilde d_{st}(a, b) = (k/\varepsilon_k)\lVert\psi(a) - \psi(b)\rVert` (HRAC), or ``table``, an exact
+  distance between grid cells (BFS on the Maze, :func:`hrlfd.envs.maze.cell_distance_table`);
+* where it acts (in :class:`hrlfd.losses.ManagerLoss`): on the actor's proposal (differentiable through ψ) or
+  subtracted from the stored transition's reward r^h, so the critic carries it to earlier decisions.
+
+Everything is one distance matrix between the batch and the demo rows and a masked min: no loop over either.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+DEMO_SETS = ("all", "time", "ahead")
+DISTANCES = ("psi", "table")
+
+
+class ReachabilityTerm(nn.Module):
+    """Per-sample :math:`H(\\min_{j\\in\\mathcal T} d_{st}(s^D_j, \\hat g), m)` against a fixed demonstration.
+
+    Args:
+        demo_goals: (T, d) goal-space points φ(s^D_j) of the demonstration, in time order (a goal appended to an
+            incomplete demo is its last row).
+        m: the reachability radius in steps; k: the manager's interval; epsilon: ε_k, the embedding radius of k
+            steps (``psi`` only).
+        demo_set: ``all`` | ``time`` | ``ahead``; window: the half-width (``time``) or length (``ahead``) of the
+            index window, in demo steps.
+        distance: ``psi`` | ``table``; cell_table: for ``table``, the (H·W, H·W) distance between grid cells
+            (row-major), goal-space points being rounded and clamped to the (H, W) grid ``grid_shape``.
+    """
+
+    def __init__(
+        self,
+        demo_goals: torch.Tensor,
+        *,
+        m: float,
+        k: float,
+        epsilon: float = 1.1,
+        demo_set: str = "all",
+        window: int = 20,
+        distance: str = "psi",
+        cell_table: torch.Tensor | None = None,
+        grid_shape: tuple[int, int] | None = None,
+    ) -> None:
+        super().__init__()
+        if demo_set not in DEMO_SETS:
+            raise ValueError(f"unknown demo_set {demo_set!r}; expected one of {', '.join(DEMO_SETS)}")
+        if distance not in DISTANCES:
+            raise ValueError(f"unknown distance {distance!r}; expected one of {', '.join(DISTANCES)}")
+        if m <= 0 or k <= 0 or epsilon <= 0:
+            raise ValueError(f"m, k and epsilon must be > 0, got {m}, {k}, {epsilon}")
+        if window < 0:
+            raise ValueError(f"window must be ≥ 0, got {window}")
+        if distance == "table" and (cell_table is None or grid_shape is None):
+            raise ValueError("distance='table' needs cell_table and grid_shape")
+        if demo_goals.ndim != 2 or len(demo_goals) == 0:
+            raise ValueError(
+                f"demo_goals must be a non-empty (T, d) tensor, got shape {tuple(demo_goals.shape)}"
+            )
+        self.m, self.k, self.epsilon = float(m), float(k), float(epsilon)
+        self.demo_set, self.window, self.distance = demo_set, int(window), distance
+        self.grid_shape = grid_shape
+        self.register_buffer("demo_goals", demo_goals.float())
+        self.register_buffer("cell_table", None if cell_table is None else cell_table.float())
+
+    @property
+    def differentiable(self) -> bool:
+        """True when the hinge has a gradient in the subgoal (ψ distances); table distances are step functions."""
+        return self.distance == "psi"
+
+    def _cells(self, points: torch.Tensor) -> torch.Tensor:
+        h, w = self.grid_shape
+        cells = points.detach().round().long()
+        r, c = cells[..., 0].clamp(0, h - 1), cells[..., 1].clamp(0, w - 1)
+        return r * w + c
+
+    def distances(
+        self, points: torch.Tensor, psi: nn.Module | None, psi_points: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """(N, T) estimated step distances d_st(points_i, s^D_j); ``psi_points`` = ψ(points) if already computed."""
+        if self.distance == "table":
+            return self.cell_table[self._cells(points)][:, self._cells(self.demo_goals)]
+        with torch.no_grad():
+            psi_demo = psi(self.demo_goals)
+        return (self.k / self.epsilon) * torch.cdist(
+            psi(points) if psi_points is None else psi_points, psi_demo
+        )
+
+    def demo_mask(self, here_dist: torch.Tensor | None, t: torch.Tensor | None, n: int) -> torch.Tensor:
+        """(N, T) bool: the demo indices each sample's min runs over."""
+        T = len(self.demo_goals)
+        j = torch.arange(T, device=self.demo_goals.device)
+        if self.demo_set == "all":
+            return torch.ones(n, T, dtype=torch.bool, device=j.device)
+        if self.demo_set == "time":
+            if t is None:
+                raise ValueError("demo_set='time' needs the segments' start times")
+            centre = t.reshape(-1, 1).long().clamp(0, T - 1)
+            return (j - centre).abs() <= self.window
+        nearest = here_dist.argmin(-1, keepdim=True)  # j*(s): the demo state nearest φ(s)
+        return (j >= nearest) & (j <= nearest + self.window)
+
+    def forward(
+        self,
+        here: torch.Tensor,
+        target: torch.Tensor,
+        psi: nn.Module | None = None,
+        t: torch.Tensor | None = None,
+        psi_target: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Per-sample H for goal-space positions ``here`` = φ(s) and subgoals ``target`` = ĝ, both (N, d);
+        ``t``: (N,) or (N, 1) segment start times (``time`` only); ``psi_target`` = ψ(ĝ) if already computed.
+        Differentiable in ``target`` for ``psi``."""
+        d = self.distances(target, psi, psi_target)
+        here_dist = None
+        if self.demo_set == "ahead":
+            with torch.no_grad():
+                here_dist = self.distances(here, psi)
+        mask = self.demo_mask(here_dist, t, len(target))
+        nearest = torch.where(mask, d, torch.full_like(d, float("inf"))).amin(-1)
+        return torch.relu(nearest / self.m - 1.0)
+
+
+__all__ = ["DEMO_SETS", "DISTANCES", "ReachabilityTerm"]

@@ -1,0 +1,240 @@
+"""The reachability term's readings (demo set, distance, form) against hand computations and the BFS truth."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from hrlfd.data.demo import load_demo, maze_reach_points, maze_reached_goal
+from hrlfd.envs.maze import MAZE_GOAL, MAZE_SHAPE, bfs_distances, cell_distance_table, free_cells, wall_grid
+from hrlfd.losses.manager import ManagerLoss
+from hrlfd.losses.reachability import ReachabilityTerm
+from hrlfd.modules.networks import ScaledSquash, mlp
+
+W = MAZE_SHAPE[1]
+
+
+class _Identity(nn.Module):
+    def forward(self, x):
+        return x
+
+
+def _cell(r, c):
+    return r * W + c
+
+
+def test_cell_table_is_bfs_between_free_cells_and_charges_walls_their_way_out():
+    table = cell_distance_table()
+    cells = free_cells()
+    for r, c in cells[::9].tolist():  # BFS from a spread of free cells
+        bfs = bfs_distances((r, c))
+        got = table[_cell(r, c), cells[:, 0] * W + cells[:, 1]]
+        torch.testing.assert_close(got, bfs[cells[:, 0], cells[:, 1]].float())
+    assert torch.equal(table, table.T) and (table.diagonal() == 0).all()
+    walls = wall_grid()
+    assert walls[3, 5] and not walls[2, 5] and not walls[4, 5]
+    # the wall (3, 5) between (2, 5) and (4, 5): one step onto a free neighbour, then BFS from there
+    assert table[_cell(3, 5), _cell(2, 5)] == 1
+    d_via_top = 1 + bfs_distances((2, 5))[11, 1]
+    d_via_bottom = 1 + bfs_distances((4, 5))[11, 1]
+    assert table[_cell(3, 5), _cell(11, 1)] == min(d_via_top, d_via_bottom)
+
+
+def test_all_with_psi_is_the_nearest_demo_point_in_estimated_steps():
+    demo = torch.tensor([[0.0, 0.0], [10.0, 0.0]])
+    term = ReachabilityTerm(demo, m=5.0, k=10.0, epsilon=2.0)  # d̃ = (k/ε)‖Δψ‖ = 5‖Δ‖
+    here = torch.zeros(3, 2)
+    goal = torch.tensor([[9.5, 0.0], [5.0, 0.0], [0.0, 3.0]])
+    h = term(here, goal, _Identity())
+    assert h[0] == 0  # 2.5 estimated steps < m
+    torch.testing.assert_close(h[1], torch.tensor(25.0 / 5.0 - 1))
+    torch.testing.assert_close(h[2], torch.tensor(15.0 / 5.0 - 1))
+
+
+def test_table_distance_counts_exact_steps_and_ignores_straight_lines():
+    demo = torch.tensor([[11.0, 1.0]])  # S
+    term = ReachabilityTerm(
+        demo,
+        m=2.0,
+        k=10.0,
+        demo_set="all",
+        distance="table",
+        cell_table=cell_distance_table(),
+        grid_shape=MAZE_SHAPE,
+    )
+    assert not term.differentiable
+    # (11, 5): 4 steps along the bottom corridor; (8, 1): 3 rows up in a straight line, but a wall is between
+    goal = torch.tensor([[11.0, 5.0], [8.0, 1.0], [11.2, 0.8]])
+    h = term(torch.zeros(3, 2), goal, None)
+    torch.testing.assert_close(h[0], torch.tensor(4 / 2 - 1.0))
+    bfs = float(bfs_distances((11, 1))[8, 1])
+    assert bfs > 3
+    torch.testing.assert_close(h[1], torch.tensor(bfs / 2 - 1))
+    assert h[2] == 0  # rounds to S itself
+
+
+def _line_demo(n=30):
+    """A straight demo along row 0: s^D_j = (0, j)."""
+    return torch.stack([torch.zeros(n), torch.arange(n).float()], -1)
+
+
+def test_time_reading_holds_the_subgoal_to_the_demo_near_the_same_time():
+    demo = _line_demo()
+    common = dict(m=1.0, k=1.0, epsilon=1.0, window=2)
+    time_term = ReachabilityTerm(demo, demo_set="time", **common)
+    all_term = ReachabilityTerm(demo, demo_set="all", **common)
+    goal = torch.tensor([[0.0, 20.0], [0.0, 5.0]])
+    t = torch.tensor([[5], [5]])
+    here = torch.zeros(2, 2)
+    assert (all_term(here, goal, _Identity()) == 0).all()  # both lie on the demo
+    h = time_term(here, goal, _Identity(), t)
+    torch.testing.assert_close(h[0], torch.tensor(13.0 - 1))  # nearest in j ∈ [3, 7] is (0, 7): 13 away
+    assert h[1] == 0
+    late = time_term(here, torch.tensor([[0.0, 29.0]]), _Identity(), torch.tensor([100]))
+    assert late[0] == 0  # past the demo's end the window clamps to its last states
+    with pytest.raises(ValueError, match="start times"):
+        time_term(here, goal, _Identity())
+
+
+def test_ahead_reading_pulls_forward_not_back():
+    demo = _line_demo()
+    term = ReachabilityTerm(demo, m=1.0, k=1.0, epsilon=1.0, demo_set="ahead", window=5)
+    here = torch.tensor([[0.0, 10.0], [0.0, 10.0], [0.0, 10.0]])  # the agent sits at demo index 10
+    goal = torch.tensor([[0.0, 4.0], [0.0, 14.0], [0.0, 25.0]])
+    h = term(here, goal, _Identity())
+    torch.testing.assert_close(h[0], torch.tensor(6.0 - 1))  # behind: 6 steps from (0, 10)
+    assert h[1] == 0  # ahead, inside the window
+    torch.testing.assert_close(h[2], torch.tensor(10.0 - 1))  # too far ahead: 10 from (0, 15)
+
+
+def test_reachability_rejects_bad_readings():
+    demo = _line_demo(3)
+    with pytest.raises(ValueError, match="demo_set"):
+        ReachabilityTerm(demo, m=1, k=1, demo_set="nearest")
+    with pytest.raises(ValueError, match="cell_table"):
+        ReachabilityTerm(demo, m=1, k=1, distance="table")
+    with pytest.raises(ValueError, match="m, k and epsilon"):
+        ReachabilityTerm(demo, m=0, k=1)
+
+
+def test_incomplete_demo_gets_the_goal_appended():
+    q4, q5 = load_demo("maze_q4"), load_demo("maze_q5")
+    assert not maze_reached_goal(q4) and maze_reached_goal(q5)
+    pts = maze_reach_points(q4)
+    assert len(pts) == len(q4) + 1 and tuple(pts[-1].tolist()) == MAZE_GOAL
+    assert len(maze_reach_points(q4, append_goal=False)) == len(q4)
+    assert len(maze_reach_points(q5)) == len(q5)
+    from hrlfd.data.demo import summarize_demo
+
+    assert "appended" in summarize_demo(q4) and "appended" not in summarize_demo(q5)
+
+
+class _ConstQ(nn.Module):
+    def __init__(self, value):
+        super().__init__()
+        self.value = value
+        self.w = nn.Parameter(torch.zeros(1))
+
+    def forward(self, *xs):
+        return torch.full((*xs[0].shape[:-1], 1), self.value) + 0 * self.w
+
+
+def _manager(form, term, eta_adj=0.0, critics=None):
+    actor = ScaledSquash(mlp(2, 2, 16), torch.zeros(2), torch.tensor([13.0, 17.0]), "sigmoid")
+    return ManagerLoss(
+        actor,
+        critics or [mlp(4, 1, 16), mlp(4, 1, 16)],
+        adjacency_network=_Identity(),
+        reachability=term,
+        reach_form=form,
+        eta_adjacency=eta_adj,
+        eta_reachability=3.0,
+        input_keys=["observation"],
+        action_low=torch.zeros(2),
+        action_high=torch.tensor([13.0, 17.0]),
+        gamma=0.5,
+        policy_noise=0.0,
+        loss_function="l2",
+    )
+
+
+def _batch():
+    return TensorDict(
+        {
+            "observation": torch.tensor([[11.0, 1.0], [11.0, 1.0]]),
+            "action": torch.tensor([[11.0, 1.0], [11.0, 9.0]]),
+            "step": torch.tensor([[0], [0]]),
+            ("next", "observation"): torch.tensor([[11.0, 2.0], [11.0, 3.0]]),
+            ("next", "reward"): torch.tensor([[0.1], [0.2]]),
+            ("next", "terminated"): torch.tensor([[False], [True]]),
+        },
+        batch_size=[2],
+    )
+
+
+def test_reward_form_shapes_the_critic_target_with_the_stored_subgoal():
+    term = ReachabilityTerm(
+        torch.tensor([[11.0, 1.0]]),
+        m=4.0,
+        k=10.0,
+        distance="table",
+        cell_table=cell_distance_table(),
+        grid_shape=MAZE_SHAPE,
+    )
+    loss = _manager("reward", term, critics=[_ConstQ(2.0), _ConstQ(3.0)])
+    td = _batch()
+    captured = {}
+    original = loss.target_value
+
+    def spy(tensordict, reward):
+        captured["reward"] = reward.clone()
+        return original(tensordict, reward)
+
+    loss.target_value = spy
+    _, meta = loss.value_loss(td)
+    # stored subgoal (11, 9) is 8 steps from S: H = 8/4 − 1 = 1, so r' = 0.2 − 3·1; (11, 1) is on the demo
+    torch.testing.assert_close(captured["reward"], torch.tensor([[0.1], [0.2 - 3.0]]))
+    torch.testing.assert_close(meta["reachability_hinge"], torch.tensor(0.5))
+    # y = r' + γ(1 − term)·min Q' = r' + 0.5·2 on the first row, r' on the terminal one
+    torch.testing.assert_close(meta["target_value"], torch.tensor((0.1 + 1.0 + 0.2 - 3.0) / 2))
+    a_loss, a_meta = loss.actor_loss(td)
+    assert a_meta["reachability_hinge"] == 0  # the reward form leaves the actor's loss alone
+    torch.testing.assert_close(a_loss, torch.tensor(-2.0))
+
+
+def test_actor_form_needs_a_differentiable_distance():
+    term = ReachabilityTerm(
+        torch.tensor([[11.0, 1.0]]),
+        m=4.0,
+        k=10.0,
+        distance="table",
+        cell_table=cell_distance_table(),
+        grid_shape=MAZE_SHAPE,
+    )
+    with pytest.raises(ValueError, match="reach_form='reward'"):
+        _manager("actor", term)
+
+
+def test_actor_form_pulls_the_proposal_and_time_reading_reads_the_step_key():
+    term = ReachabilityTerm(_line_demo(), m=1.0, k=1.0, epsilon=1.0, demo_set="time", window=0)
+    loss = _manager("actor", term)
+    td = _batch()
+    a_loss, meta = loss.actor_loss(td)
+    a_loss.backward()
+    assert meta["reachability_hinge"] > 0
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in loss.actor.parameters())
+    with torch.no_grad():
+        g = loss.actor(td["observation"])
+    expected = torch.relu((g - torch.tensor([0.0, 0.0])).norm(dim=-1) - 1).mean()  # t = 0: s^D_0 = (0, 0)
+    torch.testing.assert_close(meta["reachability_hinge"], expected)
+
+
+def test_q_weight_zero_steps_the_actor_on_its_hinges_alone():
+    loss = _manager(
+        "actor", ReachabilityTerm(_line_demo(), m=1.0, k=1.0), critics=[_ConstQ(7.0), _ConstQ(7.0)]
+    )
+    td = _batch()
+    full, meta = loss.actor_loss(td, q_weight=1.0)
+    hinge_only, _ = loss.actor_loss(td, q_weight=0.0)
+    torch.testing.assert_close(full, hinge_only - 7.0)
+    torch.testing.assert_close(hinge_only, meta["loss_reachability_hinge"])
