@@ -261,3 +261,97 @@ def test_polyak_update():
         actor.weight.add_(1.0)
     loss.update_targets(0.1)
     torch.testing.assert_close(loss.actor_target.weight, before + 0.1 * (actor.weight - before))
+
+
+def _phi_by_hand(s, g, a, demo_s, demo_g, demo_a, sigma_s, sigma_g, w):
+    """max over demo rows with a^D = a of exp(−½(‖s − s^D‖²/σ_s² + w‖g − g^D‖²/σ_g²)), one row at a time."""
+    best = 0.0
+    for sd, gd, ad in zip(demo_s.tolist(), demo_g.tolist(), demo_a.tolist()):
+        if ad != a:
+            continue
+        ds = sum((x - y) ** 2 for x, y in zip(s, sd)) / sigma_s**2
+        dg = sum((x - y) ** 2 for x, y in zip(g, gd)) / sigma_g**2
+        best = max(best, float(torch.exp(torch.tensor(-0.5 * (ds + w * dg)))))
+    return best
+
+
+@pytest.mark.parametrize("done_last", [True, False], ids=["episode-end", "rollout-cut"])
+def test_shaping_with_a_varying_potential_matches_hand_values(done_last):
+    """F_t = γΦ_{t+1} − Φ_t step by step with a Φ that differs at every step (a demo that is not the episode);
+    at an episode's end Φ_{T} = 0, at a rollout cut Φ_T = E_{a∼π}Φ(s_T, g_T, a)."""
+    td = _episode(T=6, k=3, done_last=done_last)
+    demo_s = torch.tensor([[1.0, 2.0], [4.0, 4.0], [6.0, 1.0]])
+    demo_g = torch.tensor([[2.0, 2.0], [5.0, 5.0], [7.0, 0.0]])
+    demo_a = torch.tensor([0, 1, 2])
+    pot = SimilarityPotential(demo_s, demo_g, demo_a, sigma_s=4.0, sigma_g=3.0, subgoal_weight=2.0)
+    gamma = 0.8
+    loss = _a2c(pot, 1.0, gamma=gamma)
+    s, g, a = td["observation"][0], td["subgoal"][0], td["action"][0]
+    phi = [
+        _phi_by_hand(s[t].tolist(), g[t].tolist(), int(a[t]), demo_s, demo_g, demo_a, 4.0, 3.0, 2.0)
+        for t in range(6)
+    ]
+    assert len({round(p, 6) for p in phi}) > 2  # the potential does vary along the episode
+    torch.testing.assert_close(loss.demo_potential(td)[0], torch.tensor(phi), atol=1e-6, rtol=0)
+    F = loss.shaping_reward(td)[0, :, 0]
+    for t in range(5):
+        torch.testing.assert_close(F[t], torch.tensor(gamma * phi[t + 1] - phi[t]), atol=1e-6, rtol=0)
+    s_T, g_T = td["next", "observation"][0, -1], td["next", "subgoal"][0, -1]
+    probs = loss._action_probs(s_T[None], g_T[None])[0]
+    phi_T = 0.0
+    if not done_last:
+        for b in range(4):
+            phi_T += float(probs[b]) * _phi_by_hand(
+                s_T.tolist(), g_T.tolist(), b, demo_s, demo_g, demo_a, 4.0, 3.0, 2.0
+            )
+    torch.testing.assert_close(F[5], torch.tensor(gamma * phi_T - phi[5]), atol=1e-6, rtol=0)
+
+
+def test_lookahead_correction_adds_back_the_taken_actions_potential():
+    td = _episode(T=6, k=3)
+    demo_s, demo_g, demo_a = td["observation"][0, :3], td["subgoal"][0, :3] + 1, td["action"][0, :3]
+    pot = SimilarityPotential(demo_s, demo_g, demo_a, sigma_s=2.0, sigma_g=2.0)
+    plain, corrected = _a2c(pot, 0.5), _a2c(pot, 0.5)
+    corrected.load_state_dict(plain.state_dict())
+    plain.lookahead_correction = False
+    phi = plain.demo_potential(td)
+    assert phi.max() > 0
+    captured = {}
+    for name, module in (("plain", plain), ("corrected", corrected)):
+        original = type(module).__mro__[1].forward
+
+        def spy(self, tensordict, _name=name, _original=original):
+            captured[_name] = tensordict.get("advantage").clone()
+            return _original(self, tensordict)
+
+        type(module).__mro__[1].forward, saved = spy, original
+        try:
+            module(td)
+        finally:
+            type(module).__mro__[1].forward = saved
+    torch.testing.assert_close(
+        captured["corrected"] - captured["plain"], 0.5 * phi.unsqueeze(-1), atol=1e-6, rtol=0
+    )
+
+
+def test_nstep_targets_sum_n_rewards_then_bootstrap_inside_segments():
+    td = _episode(T=6, k=4, done_last=False)  # segments [0..3], [4..5] cut by the rollout's end
+    loss = _a2c(gamma=0.5)
+    r = td["next", "intrinsic_reward"]
+    G, V = loss.segment_nstep_returns(td, r, 2)
+    v_T = loss._critic_value(td["next", "observation"][:, -1:], td["next", "subgoal"][:, -1:])[0, 0, 0]
+    rr, v = r[0, :, 0], V[0, :, 0]
+    G = G[0, :, 0]
+    torch.testing.assert_close(G[0], rr[0] + 0.5 * rr[1] + 0.25 * v[2])
+    torch.testing.assert_close(G[2], rr[2] + 0.5 * rr[3])  # the segment ends at 3: no bootstrap
+    torch.testing.assert_close(G[3], rr[3])
+    torch.testing.assert_close(G[4], rr[4] + 0.5 * rr[5] + 0.25 * v_T)  # past the cut: V(s_T, g_T)
+    torch.testing.assert_close(G[5], rr[5] + 0.5 * v_T)
+    one, _ = loss.segment_nstep_returns(td, r, 1)
+    adv0, v0 = loss.segment_advantages(td, r, gae_lambda=0.0)
+    torch.testing.assert_close(one, adv0 + v0)  # 1-step = GAE(0)
+    loss.nstep = 2
+    out = loss(td)
+    assert torch.isfinite(out["loss_critic"])
+    with pytest.raises(ValueError, match="nstep"):
+        ControllerA2CLoss(loss.actor_network, loss.critic_network, nstep=-1)

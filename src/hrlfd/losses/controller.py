@@ -19,7 +19,8 @@ HRAC's Monte-Carlo segment returns). A rollout cut inside a segment bootstraps w
 (s_t, a_t) carries −λΦ(s_t, g_t, a_t), which would push the policy *away* from the demonstrated actions. With
 ``lookahead_correction`` (default) the policy's advantage gets +λΦ(s_t, g_t, a_t) back, Wiewiora's correction of
 the greedy action; the critic learns the shaped value. With Monte-Carlo returns the shaping then telescopes to the
-segment's end term, so its guidance comes through bootstrapping (λ_GAE < 1).
+segment's end term, so its guidance comes through bootstrapping: λ_GAE < 1, or ``nstep`` = n > 0 for the n-step
+target :math:`G^{(n)}_t = \sum_{i<n}\gamma^i r_{t+i} + \gamma^n V(s_{t+n}, g_{t+n})`, cut at the segment's end.
 """
 
 from __future__ import annotations
@@ -59,6 +60,7 @@ class ControllerA2CLoss(A2CLoss):
         shaping_coef: float = 0.0,
         gae_lambda: float = 1.0,
         lookahead_correction: bool = True,
+        nstep: int = 0,
         **a2c_kwargs,
     ) -> None:
         if not 0.0 <= gamma <= 1.0:
@@ -74,7 +76,9 @@ class ControllerA2CLoss(A2CLoss):
         if not 0.0 <= gae_lambda <= 1.0:
             raise ValueError(f"gae_lambda must lie in [0, 1], got {gae_lambda}")
         self.gamma, self.shaping_coef, self.gae_lambda = gamma, float(shaping_coef), gae_lambda
-        self.lookahead_correction = lookahead_correction
+        if nstep < 0:
+            raise ValueError(f"nstep must be ≥ 0 (0: GAE), got {nstep}")
+        self.lookahead_correction, self.nstep = lookahead_correction, int(nstep)
         self.potential = potential
 
     def _critic_value(self, observation: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:
@@ -145,6 +149,21 @@ class ControllerA2CLoss(A2CLoss):
             adv[..., t, :] = a
         return adv, value
 
+    def segment_nstep_returns(
+        self, tensordict: TensorDictBase, rewards: torch.Tensor, n: int
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        r"""n-step targets inside k-segments and V, shape ``[..., T, 1]`` each: :math:`G^{(j)}_t = r_t +
+        \gamma(1 - e_t)\,G^{(j-1)}_{t+1}` with :math:`G^{(0)} = V` and V(s_T, g_T) past the rollout's cut."""
+        keys = self.tensor_keys
+        nxt = tensordict.get("next")
+        keep = self.gamma * (1 - nxt.get(keys.segment_end).to(rewards.dtype))
+        value = self._critic_value(tensordict.get(keys.observation), tensordict.get(keys.subgoal))
+        v_T = self._critic_value(nxt.get(keys.observation)[..., -1:, :], nxt.get(keys.subgoal)[..., -1:, :])
+        g = value
+        for _ in range(n):
+            g = rewards + keep * torch.cat([g[..., 1:, :], v_T], dim=-2)
+        return g, value
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.tensor_keys
         td = tensordict.clone(False)
@@ -158,7 +177,11 @@ class ControllerA2CLoss(A2CLoss):
             phi_mean = phi.mean()
             if self.lookahead_correction:
                 bias = self.shaping_coef * phi
-        adv, value = self.segment_advantages(td, r + shaping)
+        if self.nstep > 0:
+            target, value = self.segment_nstep_returns(td, r + shaping, self.nstep)
+            adv = target - value
+        else:
+            adv, value = self.segment_advantages(td, r + shaping)
         td.set(keys.value_target, adv + value)
         td.set(keys.advantage, adv + bias)
         out = super().forward(td)
