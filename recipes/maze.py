@@ -22,18 +22,27 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.envs import Compose, RewardSum, TransformedEnv
+from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 
 from hrlfd.checkpoint import checkpoint_path
 from hrlfd.config import apply_algo_preset, require, require_ranges, require_run_keys
 from hrlfd.data.adjacency import AdjacencyGraph
-from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, all_pairs_adjacent, free_cells
+from hrlfd.data.demo import maze_reach_points
+from hrlfd.envs.maze import (
+    MAZE_ENV_ID,
+    MAZE_SHAPE,
+    MazeEnv,
+    all_pairs_adjacent,
+    cell_distance_table,
+    free_cells,
+)
 from hrlfd.errors import HrlfdError
 from hrlfd.evaluate import evaluate, rollout_episodes
 from hrlfd.losses.adjacency import AdjacencyLoss, embedding_distance
 from hrlfd.losses.controller import ControllerA2CLoss
 from hrlfd.losses.manager import ManagerLoss
+from hrlfd.losses.reachability import ReachabilityTerm
 from hrlfd.modules.correction import CellSubgoalCorrection
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
@@ -46,6 +55,13 @@ from hrlfd.training import make_collector as make_loop_collector
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 RECIPE = "maze"
+_CHOICES = {
+    "ctrl_layout": ("episode", "batch"),
+    "man_actor_schedule": ("hrac", "td3"),
+    "reach_form": ("actor", "reward"),
+    "reach_demo": ("all", "time", "ahead"),
+    "reach_distance": ("psi", "bfs"),
+}
 
 
 @dataclass
@@ -66,7 +82,10 @@ class Config:
     threads: int = 1
     # collection
     num_envs: int = 4  # 4 × 50 frames per batch = one A2C update per 200 frames, HRAC's rate
-    rollout_len: int = 50  # frames per batch = num_envs · rollout_len
+    rollout_len: int = 50  # frames per batch = num_envs · rollout_len (ctrl_layout=batch)
+    # episode: each env runs max_steps per batch and the controller makes one A2C update per env row, i.e. per
+    # episode of one env while episodes time out (HRAC); batch: one update on the [num_envs, rollout_len] batch
+    ctrl_layout: str = "episode"
     num_workers: int = 0  # > 0: TorchRL MultiSyncCollector with that many processes
     k: int = 10
     # the three terms (None: from the algo preset)
@@ -74,10 +93,19 @@ class Config:
     eta_reachability: float | None = None  # η₁
     shaping: float | None = None  # λ
     m: float = 10.0  # reachability radius in steps; c = m / k
+    reach_form: str = "actor"  # actor: penalty on the manager's proposal | reward: shapes r^h in the critic
+    reach_demo: str = (
+        "all"  # the demo states the min runs over: all | time (|j − kt| ≤ W) | ahead (j* … j* + W)
+    )
+    reach_window: int = 20  # W, in demo steps
+    reach_distance: str = (
+        "psi"  # d_st: psi (ψ's estimate, (k/ε_k)‖Δψ‖) | bfs (exact on the grid; reward form)
+    )
+    demo_append_goal: bool = True  # an incomplete demo gets G appended to its reachable states (paper §5.1)
     epsilon: float = 1.1  # ε_k, the embedding radius of k steps
     sim_sigma_s: float = 1.0
-    sim_sigma_g: float = 2.0
-    sim_subgoal_weight: float = 2.0  # w > 1 weighs the subgoal more (paper)
+    sim_sigma_g: float = 1.0
+    sim_subgoal_weight: float = 2.0  # w > 1 weighs the subgoal more (paper): w/σ_g² = 2 against 1/σ_s² = 1
     # manager (TD3, absolute subgoals)
     man_lr_actor: float = 1e-4
     man_lr_critic: float = 1e-3
@@ -88,6 +116,10 @@ class Config:
     man_noise: float = 3.0
     man_candidates: int = 20
     man_actor_delay: int = 2
+    # hrac: the actor's Adam steps every iteration, −Q enters every man_actor_delay-th (HRAC's discrete code);
+    # td3: the actor steps only every man_actor_delay-th iteration
+    man_actor_schedule: str = "hrac"
+    man_timeout_terminal: bool = True  # the 200-step time-out ends the manager's TD target (HRAC)
     man_updates_per_transition: float = 1.0
     # HIRO's relabelling of the critic's subgoals (HRAC's Maze code has none), and the controller updates
     # between rebuilds of its log π table
@@ -102,6 +134,7 @@ class Config:
     ctrl_gae_lambda: float = (
         1.0  # 1 = HRAC's Monte-Carlo segment returns; < 1 bootstraps with V inside segments
     )
+    ctrl_nstep: int = 0  # > 0: n-step targets inside segments instead of GAE(ctrl_gae_lambda)
     ctrl_lookahead_correction: bool = True  # add λΦ(s, g, a) back to the policy's advantage (Wiewiora 2003)
     # adjacency network
     adj_init_frames: int = 50_000
@@ -119,11 +152,17 @@ class Config:
     scaled_inputs: bool = False  # True: networks see coordinates / (grid size / 2) (HRAC: raw inputs)
     ctrl_goal_offset: bool = False  # True: the controller sees g − s instead of g (HRAC: g)
     # evaluation
-    eval_every: int = 10_000
+    eval_every: int = 10_000  # frames between evaluations
+    eval_every_episodes: int = 0  # > 0: evaluate every that many training episodes instead (HRAC: 50)
     eval_episodes: int = 50
     max_steps: int = 200
     # checkpoints (also written at frame 0, between the phases, at the end and on SIGINT/SIGTERM)
     checkpoint_every: int = 10_000  # frames; 0 = only those
+
+    @property
+    def frames_per_batch(self) -> int:
+        """num_envs · max_steps (``ctrl_layout=episode``) or num_envs · rollout_len (``batch``)."""
+        return self.num_envs * (self.max_steps if self.ctrl_layout == "episode" else self.rollout_len)
 
     @property
     def uses_demo(self) -> bool:
@@ -143,6 +182,9 @@ class Config:
                 "m",
                 "man_noise",
                 "ctrl_entropy",
+                "reach_window",
+                "ctrl_nstep",
+                "eval_every_episodes",
             ),
         )
         require_ranges(
@@ -182,6 +224,13 @@ class Config:
                 "ctrl_gae_lambda",
             ),
         )
+        for key, allowed in _CHOICES.items():
+            value = getattr(self, key)
+            require(value in allowed, f"unknown {key} {value!r}; expected one of {', '.join(allowed)}")
+        require(
+            self.reach_distance != "bfs" or self.reach_form == "reward",
+            "reach_distance=bfs has no gradient in the subgoal: it needs reach_form=reward",
+        )
         require(self.num_workers >= 0, f"num_workers must be ≥ 0, got {self.num_workers}")
         require(
             self.adj_init_frames >= 0 and self.adj_retrain_frames >= 0, "adjacency frame counts must be ≥ 0"
@@ -213,6 +262,7 @@ def make_env(cfg: Config, batch: int, seed: int, *, pretrain: bool = False, devi
             IntrinsicReward("reached", 2, relative=False),
             SegmentAggregator(cfg.k, 2, (), action_dtype=torch.int64),
             RewardSum(in_keys=["reward"]),
+            StepCounter(),
         ),
     )
 
@@ -274,17 +324,34 @@ def make_agent(cfg: Config, device: torch.device) -> SimpleNamespace:
     return agent
 
 
+def make_reachability(cfg: Config, demo) -> ReachabilityTerm | None:
+    """The reachability term H of the configured reading (None without η₁ or a demo)."""
+    if demo is None or not cfg.eta_reachability:
+        return None
+    bfs = cfg.reach_distance == "bfs"
+    return ReachabilityTerm(
+        maze_reach_points(demo, cfg.demo_append_goal),
+        m=cfg.m,
+        k=cfg.k,
+        epsilon=cfg.epsilon,
+        demo_set=cfg.reach_demo,
+        window=cfg.reach_window,
+        distance="table" if bfs else "psi",
+        cell_table=cell_distance_table() if bfs else None,
+        grid_shape=MAZE_SHAPE,
+    )
+
+
 def make_losses(cfg: Config, agent: SimpleNamespace, demo, device) -> SimpleNamespace:
-    demo_goals = None if demo is None else demo.states[:, :2].to(device)
     man = ManagerLoss(
         agent.manager.module,
         agent.man_critics,
         adjacency_network=agent.anet,
-        demo_goals=demo_goals,
+        reachability=make_reachability(cfg, demo),
+        reach_form=cfg.reach_form,
         eta_adjacency=cfg.eta_adjacency,
         eta_reachability=cfg.eta_reachability,
         epsilon=cfg.epsilon,
-        reach_c=cfg.m / cfg.k,
         relative=False,
         input_keys=["observation"],
         action_low=agent.spec.low,
@@ -312,6 +379,7 @@ def make_losses(cfg: Config, agent: SimpleNamespace, demo, device) -> SimpleName
         shaping_coef=cfg.shaping,
         entropy_coeff=cfg.ctrl_entropy,
         gae_lambda=cfg.ctrl_gae_lambda,
+        nstep=cfg.ctrl_nstep,
         lookahead_correction=cfg.ctrl_lookahead_correction,
     )
     adj = AdjacencyLoss(agent.anet, margin_pos=cfg.adj_margin_pos, margin_neg=cfg.adj_margin_neg)
@@ -335,17 +403,19 @@ def make_collector(cfg: Config, env_fn, policy, total_frames: int, seed: int):
     return make_loop_collector(
         env_fn,
         policy,
-        frames_per_batch=cfg.num_envs * cfg.rollout_len,
+        frames_per_batch=cfg.frames_per_batch,
         total_frames=total_frames,
         num_workers=cfg.num_workers,
         seed=seed,
     )
 
 
-def high_level_transitions(batch: TensorDict) -> TensorDict:
-    """The rows of a collector batch that end a segment, as manager transitions (s, g, R, s', done, seq)."""
+def high_level_transitions(batch: TensorDict, timeout_terminal: bool = False) -> TensorDict:
+    """The rows of a collector batch that end a segment, as manager transitions (s, g, R, s', done, seq, and the
+    segment's start time ``step``). ``timeout_terminal``: a time-out ends the TD target too (HRAC's Maze)."""
     rows = batch[batch["next", "replan"].squeeze(-1)]
     seg = rows["next", "segment"]
+    terminated = rows["next", "done" if timeout_terminal else "terminated"]
     return TensorDict(
         {
             "observation": seg["observation"],
@@ -353,10 +423,11 @@ def high_level_transitions(batch: TensorDict) -> TensorDict:
             "obs_seq": seg["obs_seq"],
             "action_seq": seg["action_seq"],
             "length": seg["length"],
+            "step": rows["next", "step_count"] - seg["length"],
             ("next", "observation"): rows["next", "observation"],
             ("next", "reward"): seg["reward"],
             ("next", "done"): rows["next", "done"],
-            ("next", "terminated"): rows["next", "terminated"],
+            ("next", "terminated"): terminated,
         },
         batch_size=rows.batch_size,
     )
@@ -392,20 +463,26 @@ def correct_subgoals(correction: CellSubgoalCorrection, batch: TensorDict) -> fl
 
 
 def manager_update(
-    losses, opts, batch: TensorDict, update_actor: bool, tau: float, where: str
+    losses, opts, batch: TensorDict, q_weight: float | None, tau: float, where: str
 ) -> dict[str, float]:
+    """One critic step, one actor step with the −Q term weighted by ``q_weight`` (None: no actor step), and the
+    target networks' Polyak step."""
     man = losses.manager
-    q_loss, _ = man.value_loss(batch)
+    q_loss, q_meta = man.value_loss(batch)
     out = {"loss_manager_critic": check_loss("loss_manager_critic", q_loss.item(), where)}
+    if "reachability_hinge" in q_meta:  # the reward form: H of the stored subgoals, in the critic's target
+        out["reachability_hinge"] = check_loss(
+            "reachability_hinge", q_meta["reachability_hinge"].item(), where
+        )
     opts["man_critic"].zero_grad(set_to_none=True)
     q_loss.backward()
     check_grads("loss_manager_critic", man.critic_parameters(), where)
     opts["man_critic"].step()
-    if update_actor:
-        a_loss, meta = man.actor_loss(batch)
+    if q_weight is not None:
+        a_loss, meta = man.actor_loss(batch, q_weight)
         values = torch.stack([a_loss.detach(), meta["adjacency_hinge"], meta["reachability_hinge"]]).tolist()
         for name, v in zip(("loss_manager_actor", "adjacency_hinge", "reachability_hinge"), values):
-            out[name] = check_loss(name, v, where)
+            out.setdefault(name, check_loss(name, v, where))
         opts["man_actor"].zero_grad(set_to_none=True)
         a_loss.backward()
         check_grads("loss_manager_actor", man.actor_parameters(), where)
@@ -483,7 +560,7 @@ class MazeTrainer(ResumableTrainer):
             self.graph.add_trajectory(demo.states[:, :2])
         self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
         self._init_loop_state("pretrain")
-        self.phase_start, self.n_man_updates = 0, 0
+        self.phase_start, self.n_man_updates, self.episodes_since_eval = 0, 0, 0
         self.visits: list[tuple[int, torch.Tensor]] = []  # (frames, visit counts) at every evaluation
 
     # ------------------------------------------------------------------ state
@@ -494,12 +571,14 @@ class MazeTrainer(ResumableTrainer):
         return {
             "phase_start": self.phase_start,
             "n_man_updates": self.n_man_updates,
+            "episodes_since_eval": self.episodes_since_eval,
             "visits": self.visits,
             "correction": None if self.correction is None else self.correction.state_dict(),
         }
 
     def load_extra_state(self, state: dict) -> None:
         self.phase_start, self.n_man_updates = state["phase_start"], state["n_man_updates"]
+        self.episodes_since_eval = state["episodes_since_eval"]
         if self.correction is not None:
             self.correction.load_state_dict(state["correction"])
         self.visits = [(_visit_frames(at, state), counts) for at, counts in state["visits"]]
@@ -556,7 +635,7 @@ class MazeTrainer(ResumableTrainer):
         self.frames += batch.numel()
         _advance(self.bar, batch.numel())
         self.graph.add_batch(batch["next", "observation"], batch["collector", "traj_ids"])
-        hl = high_level_transitions(batch)
+        hl = high_level_transitions(batch, cfg.man_timeout_terminal)
         if hl.numel():
             self.hl_rb.extend(hl)
         done = batch["next", "done"].squeeze(-1)
@@ -565,31 +644,52 @@ class MazeTrainer(ResumableTrainer):
         if len(self.hl_rb) >= max(cfg.warmup_transitions, 1):
             agent.gate.set_mode("noisy")
             where = f"frame {self.frames}"
-            for _ in range(cfg.ctrl_updates_per_batch):
-                self.means.add(controller_update(losses, opts, batch, f"{where} (controller update)"))
-            if self.correction is not None:
-                self.correction.controller_updated(cfg.ctrl_updates_per_batch)
-            for _ in range(round(hl.numel() * cfg.man_updates_per_transition)):
-                self.n_man_updates += 1
-                sample = self.hl_rb.sample()
+            if cfg.ctrl_layout == "episode":  # HRAC: per episode, one A2C update, then its manager updates
+                counts = batch["next", "replan"].squeeze(-1).sum(-1).tolist()
+                parts = [(batch[i : i + 1], n) for i, n in enumerate(counts)]
+            else:
+                parts = [(batch, hl.numel())]
+            for part, n_segments in parts:
+                for _ in range(cfg.ctrl_updates_per_batch):
+                    self.means.add(controller_update(losses, opts, part, f"{where} (controller update)"))
                 if self.correction is not None:
-                    self.means.add({"correction_kept_stored": correct_subgoals(self.correction, sample)})
-                self.means.add(
-                    manager_update(
-                        losses,
-                        opts,
-                        sample,
-                        self.n_man_updates % cfg.man_actor_delay == 0,
-                        cfg.man_tau,
-                        f"{where} (manager update {self.n_man_updates})",
-                    )
-                )
+                    self.correction.controller_updated(cfg.ctrl_updates_per_batch)
+                self._manager_updates(round(n_segments * cfg.man_updates_per_transition), where)
         if cfg.adj_retrain_frames > 0 and self.graph.states_since_training >= cfg.adj_retrain_frames:
             self._train_adjacency(cfg.adj_epochs)
-        if self.frames >= self.next_eval:
+        if cfg.eval_every_episodes > 0:
+            self.episodes_since_eval += int(done.sum())
+            if self.episodes_since_eval >= cfg.eval_every_episodes:
+                self.run_eval()
+                self.episodes_since_eval %= cfg.eval_every_episodes
+                self.next_eval = self.frames + cfg.eval_every  # (read by the final evaluation's test)
+        elif self.frames >= self.next_eval:
             self.run_eval()
             while self.next_eval <= self.frames:
                 self.next_eval += cfg.eval_every
+
+    def _manager_updates(self, n: int, where: str) -> None:
+        """``n`` TD3 iterations of the manager on fresh samples, with the actor schedule of the config."""
+        cfg = self.cfg
+        for _ in range(n):
+            self.n_man_updates += 1
+            sample = self.hl_rb.sample()
+            if self.correction is not None:
+                self.means.add({"correction_kept_stored": correct_subgoals(self.correction, sample)})
+            if cfg.man_actor_schedule == "hrac":  # HRAC: −Q on iterations 0, d, 2d, … the hinges on all
+                q_weight = 1.0 if (self.n_man_updates - 1) % cfg.man_actor_delay == 0 else 0.0
+            else:
+                q_weight = 1.0 if self.n_man_updates % cfg.man_actor_delay == 0 else None
+            self.means.add(
+                manager_update(
+                    self.losses,
+                    self.opts,
+                    sample,
+                    q_weight,
+                    cfg.man_tau,
+                    f"{where} (manager update {self.n_man_updates})",
+                )
+            )
 
     def _train_adjacency(self, epochs: int) -> None:
         cfg = self.cfg

@@ -16,6 +16,7 @@ TINY_MAZE = [
     "hidden=32",
     "num_envs=4",
     "rollout_len=20",
+    "ctrl_layout=batch",
     "progress=false",
 ]
 

@@ -1,0 +1,138 @@
+"""HRAC's discrete schedule, pinned: the manager actor's steps, the controller's per-episode updates, time-outs in
+the manager's TD target, the evaluation cadence in episodes; and the readings' config checks."""
+
+import csv
+from pathlib import Path
+
+import hrlfd.recipes.maze as maze
+import pytest
+import torch
+from conftest import TINY_MAZE
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from hrlfd.cli import main
+from hrlfd.config import parse_config
+from hrlfd.errors import HrlfdError
+
+TINY = [*TINY_MAZE, "logger=none", "algo=hrac", "demo=null"]
+
+
+def _state(run_dir: Path) -> dict:
+    return torch.load(run_dir / "checkpoint" / "state.pt", weights_only=False)
+
+
+def _adam_steps(opt_state: dict) -> int:
+    steps = {int(s["step"]) for s in opt_state["state"].values()}
+    assert len(steps) == 1
+    return steps.pop()
+
+
+def _frames(run_dir: Path) -> list[int]:
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [int(r["frames"]) for r in csv.DictReader(f)]
+
+
+def test_defaults_are_hracs_schedule_and_the_papers_weights():
+    cfg = maze.Config()
+    assert cfg.man_actor_schedule == "hrac" and cfg.man_actor_delay == 2
+    assert cfg.man_timeout_terminal and cfg.ctrl_layout == "episode"
+    assert cfg.frames_per_batch == cfg.num_envs * cfg.max_steps
+    # the paper weighs the subgoal above the state in h: w/σ_g² > 1/σ_s²
+    assert cfg.sim_subgoal_weight / cfg.sim_sigma_g**2 > 1 / cfg.sim_sigma_s**2
+    assert cfg.demo_append_goal
+
+
+@pytest.mark.parametrize("schedule", ["hrac", "td3"])
+def test_manager_actor_steps_every_iteration_under_hracs_schedule(tmp_path, schedule):
+    run_dir = tmp_path / schedule
+    assert main(["train", "maze", *TINY, f"man_actor_schedule={schedule}", f"run_dir={run_dir}"]) == 0
+    state = _state(run_dir)
+    n = state["n_man_updates"]
+    assert n > 10
+    actor, critic = (
+        _adam_steps(state["optimizers"]["man_actor"]),
+        _adam_steps(state["optimizers"]["man_critic"]),
+    )
+    assert critic == n
+    assert actor == (n if schedule == "hrac" else n // 2)
+
+
+def test_episode_layout_makes_one_controller_update_per_env_row(tmp_path):
+    common = [*TINY, "max_steps=20", "rollout_len=20"]
+    steps = {}
+    for layout in ("batch", "episode"):
+        run_dir = tmp_path / layout
+        assert main(["train", "maze", *common, f"ctrl_layout={layout}", f"run_dir={run_dir}"]) == 0
+        state = _state(run_dir)
+        steps[layout] = (_adam_steps(state["optimizers"]["controller"]), state["n_man_updates"])
+    assert steps["batch"][0] > 3
+    assert steps["episode"][0] == 4 * steps["batch"][0]  # 4 envs: one update per env's episode
+    assert steps["episode"][1] == steps["batch"][1]  # the same manager iterations
+
+
+def test_evaluation_every_n_training_episodes(tmp_path):
+    run_dir = tmp_path / "run"
+    # 4 envs × 20-step episodes = 4 episodes per 80-frame batch: an evaluation every 2 batches of the main phase
+    extra = ["max_steps=20", "ctrl_layout=episode", "eval_every_episodes=8", f"run_dir={run_dir}"]
+    assert main(["train", "maze", *TINY, *extra]) == 0
+    frames = _frames(run_dir)
+    assert frames[:4] == [960, 1120, 1280, 1440]
+    assert frames[-1] == 2400
+
+
+def _rollout(timeout_terminal: bool):
+    cfg = parse_config(maze.Config, ["algo=hrac", "demo=null", "max_steps=20", "hidden=16"])
+    agent = maze.make_agent(cfg, torch.device("cpu"))
+    agent.gate.set_mode("uniform")
+    env = maze.make_env(cfg, 3, seed=0)
+    with set_exploration_type(ExplorationType.RANDOM):
+        batch = env.rollout(45, agent.policy, break_when_any_done=False)
+    return batch, maze.high_level_transitions(batch, timeout_terminal)
+
+
+def test_time_outs_end_the_managers_td_target_only_when_asked():
+    batch, hl = _rollout(True)
+    _, hl_boot = _rollout(False)
+    truncated = batch[batch["next", "replan"].squeeze(-1)]["next", "truncated"]
+    assert truncated.sum() == 6  # 3 envs time out at steps 20 and 40
+    assert torch.equal(hl["next", "terminated"], hl["next", "done"])
+    assert hl["next", "terminated"].sum() == 6
+    assert hl_boot["next", "terminated"].sum() == 0  # no goal reached: bootstrapped through the time-outs
+    # each transition knows when its segment started: 0, 10 in every episode (the 45-step cut leaves 40, unfinished)
+    assert sorted(set(hl["step"].flatten().tolist())) == [0, 10]
+    assert (hl["length"] == 10).all()
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["reach_distance=bfs"], "needs reach_form=reward"),
+        (["reach_demo=nearest"], "unknown reach_demo 'nearest'"),
+        (["reach_form=critic"], "unknown reach_form 'critic'"),
+        (["ctrl_layout=row"], "unknown ctrl_layout 'row'"),
+        (["man_actor_schedule=sac"], "unknown man_actor_schedule 'sac'"),
+        (["reach_window=-1"], "reach_window must be ≥ 0"),
+        (["ctrl_nstep=-2"], "ctrl_nstep must be ≥ 0"),
+    ],
+)
+def test_bad_readings_are_one_line_errors(overrides, message):
+    with pytest.raises(HrlfdError, match=message):
+        parse_config(maze.Config, ["demo=maze_q4", *overrides])
+
+
+def test_bfs_reward_reading_trains(tmp_path):
+    run_dir = tmp_path / "run"
+    extra = [
+        "algo=rbrs",
+        "demo=maze_q4",
+        "reach_form=reward",
+        "reach_distance=bfs",
+        "reach_demo=ahead",
+        "m=3",
+    ]
+    argv = [*TINY_MAZE, "logger=csv", *extra, f"run_dir={run_dir}"]
+    assert main(["train", "maze", *argv]) == 0
+    with open(run_dir / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    hinge = [float(r["reachability_hinge"]) for r in rows if r.get("reachability_hinge")]
+    assert hinge and max(hinge) > 0  # the reward form logs its penalty from the critic's step
