@@ -1,44 +1,228 @@
-"""Maze benchmark: variants × demo qualities × seeds; frames-to-5.5, wall time, stability, final reward.
+"""Maze benchmark: named configurations × seeds → frames-to-5.5, final reward, stability, steps, speed.
 
-Prints a table (and writes ``table.md`` plus the paper-style figures into ``--out``). It asserts nothing: it
-measures. Each run is a real ``hrlfd train maze`` in a subprocess (one core each; ``--jobs`` in parallel).
+Each configuration is a named list of ``key=value`` overrides of ``hrlfd train maze``; each (configuration, seed)
+is one real training run in a subprocess (one core each; ``--jobs`` in parallel), written to
+``<out>/runs/<name>-s<seed>``. Runs are resumable: a run whose directory has ``curve.png`` is finished and
+skipped, one with a ``checkpoint/`` but no ``curve.png`` is continued (``hrlfd train --resume``), any other is
+started afresh. The script asserts nothing: it measures, from each run's ``metrics.csv``,
 
-    python benchmarks/maze_compare.py --algos rbrs hrac --qualities 4 --seeds 0 1 2 3 4 --frames 500000
+* frames to the first evaluation with ``eval_reward ≥ 5.5``: the median over seeds with an unreached seed
+  counted as +∞ (so "∞" when half the seeds or more never got there), how many seeds reached it, and the IQM
+  (interquartile mean) with an unreached seed counted as its frame budget (its last evaluated frame);
+* the final evaluation's reward: IQM;
+* stability: per seed that reached 5.5, the share of its later evaluations (up to ``--stable-until`` frames)
+  with ``eval_reward ≥ 5.0``; the worst seed's share is reported;
+* the final evaluation's ``eval_success_steps`` (mean over seeds) against the demo's length;
+* frames per second (frames / wall_s at the last evaluation, median over seeds).
+
+Both IQMs come with 95 % stratified-bootstrap percentile intervals from ``rliable`` (``--reps`` resamples,
+a fixed seed, so the table is reproducible). It prints one markdown table and writes it to
+``<out>/table.md`` (``table_<until/1000>k.md`` with ``--until``), the numbers to ``<out>/summary.json`` and
+the learning curves (one group per configuration) via :func:`hrlfd.plots.plot_runs`.
+
+Held-out protocol: settings are picked on seeds 0–4; the final table is reported on seeds 5–14, runs the
+choice never saw (a separate ``--out``, so the picking runs do not leak into it)::
+
+    # pick: every reading of the Maze recipe on seeds 0–4
+    python benchmarks/maze_compare.py --configs benchmarks/configs/maze_readings.yaml --seeds 0-4 \\
+        --frames 500000 --jobs 2 --out benchmarks/out/maze_readings
+    # report: the chosen configurations on the held-out seeds 5–14
+    python benchmarks/maze_compare.py --configs benchmarks/configs/maze_readings.yaml \\
+        --only hrac hrl0 hrl_rs rbrs_today --seeds 5-14 --frames 500000 --out benchmarks/out/maze_heldout
+    # re-summarize finished runs at 200k frames, starting none
+    python benchmarks/maze_compare.py --configs benchmarks/configs/maze_readings.yaml --seeds 0-4 \\
+        --out benchmarks/out/maze_readings --summary-only --until 200000
+    # the generated set: algos × demo qualities (names "hrac", "rbrs q4", ...)
+    python benchmarks/maze_compare.py --algos rbrs hrac --qualities 4 --seeds 0-4 --frames 500000
+
+Further ``key=value`` arguments are passed to every fresh run (after ``--`` when they follow ``--only``).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
+import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
 import time
+import warnings
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
-THRESHOLD = 5.5
+import numpy as np
+
+THRESHOLD = 5.5  # the Maze's return is 5.8 at the goal
+STABLE_LEVEL = 5.0
+#: Overrides the script sets itself; a configuration may not set them.
+RESERVED_KEYS = frozenset({"seed", "frames", "run_dir", "logger", "progress"})
+NO_DEMO_ALGOS = ("hrl0", "hrac")
+
+Row = Mapping[str, Any]
 
 
-def run_name(algo: str, quality: int | None, seed: int) -> str:
-    return f"{algo}-q{quality}-s{seed}" if quality else f"{algo}-s{seed}"
+# ------------------------------------------------------------------------------------------ configuration sets
+def load_config_set(path: str | Path) -> dict[str, list[str]]:
+    """A YAML mapping ``name: [key=value, ...]`` as ``{name: overrides}``, in the file's order.
+
+    Raises ValueError naming the problem: not a non-empty mapping, a value that is not a list, an entry that is
+    not a ``key=value`` string, a key given twice in one configuration, a key the script sets itself
+    (:data:`RESERVED_KEYS`), or two names that map to the same run directory.
+    """
+    import yaml
+
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ValueError(f"{path}: not valid YAML: {e}") from e
+    if not isinstance(data, dict) or not data:
+        raise ValueError(
+            f"{path}: expected a non-empty mapping 'name: [key=value, ...]', got {type(data).__name__}"
+        )
+    configs: dict[str, list[str]] = {}
+    for name, overrides in data.items():
+        name = str(name).strip()
+        if not name:
+            raise ValueError(f"{path}: a configuration has an empty name")
+        if not isinstance(overrides, list):
+            raise ValueError(
+                f"{path}: configuration {name!r} must be a list of key=value strings, "
+                f"got {type(overrides).__name__} {overrides!r}"
+            )
+        configs[name] = check_overrides(name, overrides, where=str(path))
+    check_dir_names(configs)
+    return configs
 
 
-def run_one(out: Path, algo: str, quality: int | None, seed: int, frames: int, extra: list[str]) -> Path:
-    name = run_name(algo, quality, seed)
-    run_dir = out / "runs" / name
-    if (run_dir / "curve.png").is_file():  # written when a run finishes
-        return run_dir
-    demo = f"demo=maze_q{quality}" if quality else "demo=null"
-    cmd = [
+def check_overrides(name: str | None, overrides: Sequence[Any], where: str = "") -> list[str]:
+    """``overrides`` as a list of ``key=value`` strings; ValueError on a malformed, repeated or reserved key.
+
+    ``name`` is the configuration's (None: the extra overrides of the command line), ``where`` its file.
+    """
+    what = ("" if not where else f"{where}: ") + (f"configuration {name!r}" if name else "extra overrides")
+    out, seen = [], set()
+    for item in overrides:
+        if not isinstance(item, str) or "=" not in item or not item.split("=", 1)[0].strip():
+            raise ValueError(f"{what}: entry {item!r} is not a key=value string")
+        key = item.split("=", 1)[0].strip()
+        if key in RESERVED_KEYS:
+            raise ValueError(f"{what}: {key!r} is set by the script (per run), not here")
+        if key in seen:
+            raise ValueError(f"{what}: key {key!r} is given twice")
+        seen.add(key)
+        out.append(item.strip())
+    return out
+
+
+def check_dir_names(configs: Mapping[str, Sequence[str]]) -> None:
+    """ValueError if two configuration names sanitise to the same run-directory name."""
+    by_dir: dict[str, str] = {}
+    for name in configs:
+        d = safe_name(name)
+        if d in by_dir:
+            raise ValueError(f"configurations {by_dir[d]!r} and {name!r} share the run directory name {d!r}")
+        by_dir[d] = name
+
+
+def generated_config_set(algos: Sequence[str], qualities: Sequence[int]) -> dict[str, list[str]]:
+    """The ``--algos/--qualities`` set: ``hrl0``/``hrac`` once without a demo (name ``algo``), every other algo
+    once per demo quality (name ``algo q{Q}``, ``demo=maze_q{Q}``)."""
+    configs: dict[str, list[str]] = {}
+    for algo in algos:
+        if algo in NO_DEMO_ALGOS:
+            configs[algo] = [f"algo={algo}", "demo=null"]
+        else:
+            for q in qualities:
+                configs[f"{algo} q{q}"] = [f"algo={algo}", f"demo=maze_q{q}"]
+    return configs
+
+
+def select_configs(configs: Mapping[str, list[str]], only: Sequence[str] | None) -> dict[str, list[str]]:
+    """The configurations named in ``only`` (in that order), all of them when ``only`` is empty or None."""
+    if not only:
+        return dict(configs)
+    unknown = [n for n in only if n not in configs]
+    if unknown:
+        hint = (
+            " (key=value overrides must come before --only, or after --)"
+            if any("=" in n for n in unknown)
+            else ""
+        )
+        raise ValueError(f"unknown configuration(s) {unknown}{hint}; known: {list(configs)}")
+    return {n: configs[n] for n in dict.fromkeys(only)}
+
+
+def safe_name(name: str) -> str:
+    """A configuration name as a directory name: whitespace (and path separators) become ``_``."""
+    return re.sub(r"[\s/\\]+", "_", name.strip())
+
+
+def run_dir_for(out: Path, name: str, seed: int) -> Path:
+    return out / "runs" / f"{safe_name(name)}-s{seed}"
+
+
+def demo_quality(overrides: Sequence[str]) -> int | None:
+    """N of a ``demo=maze_qN`` override (the last ``demo=`` wins), else None (no demo, or another one)."""
+    demo = None
+    for item in overrides:
+        key, value = item.split("=", 1)
+        if key.strip() == "demo":
+            demo = value.strip()
+    m = re.fullmatch(r"maze_q(\d+)", demo or "")
+    return int(m.group(1)) if m else None
+
+
+def parse_seeds(items: Sequence[str]) -> list[int]:
+    """Seeds from ``["0", "1"]`` or ranges ``["5-14"]`` (inclusive), duplicates dropped, order kept."""
+    seeds: list[int] = []
+    for item in items:
+        m = re.fullmatch(r"(\d+)[-–](\d+)", item.strip())
+        seeds.extend(range(int(m.group(1)), int(m.group(2)) + 1) if m else [int(item)])
+    return list(dict.fromkeys(seeds))
+
+
+def seeds_label(seeds: Sequence[int]) -> str:
+    """``[0, 1, 2, 3, 4]`` → ``"0–4"``, ``[0, 2, 3, 4, 7]`` → ``"0, 2–4, 7"``."""
+    s = sorted(set(seeds))
+    parts, i = [], 0
+    while i < len(s):
+        j = i
+        while j + 1 < len(s) and s[j + 1] == s[j] + 1:
+            j += 1
+        parts.append(f"{s[i]}" if i == j else f"{s[i]}–{s[j]}")
+        i = j + 1
+    return ", ".join(parts)
+
+
+# ---------------------------------------------------------------------------------------------------- running
+def run_state(run_dir: Path) -> str:
+    """``"done"`` (``curve.png`` written at the end), ``"resume"`` (a ``checkpoint/`` but no ``curve.png``) or
+    ``"fresh"``."""
+    if (run_dir / "curve.png").is_file():
+        return "done"
+    if (run_dir / "checkpoint").is_dir() or (run_dir / "checkpoint.old").is_dir():
+        return "resume"
+    return "fresh"
+
+
+def train_command(
+    overrides: Sequence[str], seed: int, frames: int, run_dir: Path, extra: Sequence[str]
+) -> list[str]:
+    return [
         sys.executable,
         "-m",
         "hrlfd.cli",
         "train",
         "maze",
-        f"algo={algo}",
-        demo,
+        *overrides,
         f"seed={seed}",
         f"frames={frames}",
         "logger=none",
@@ -46,56 +230,204 @@ def run_one(out: Path, algo: str, quality: int | None, seed: int, frames: int, e
         f"run_dir={run_dir}",
         *extra,
     ]
-    if run_dir.exists():
-        import shutil
 
-        shutil.rmtree(run_dir)
+
+def resume_command(run_dir: Path, frames: int) -> list[str]:
+    """Continue from the checkpoint with the run's saved config, on to ``frames`` (the CLI takes no other
+    override for a resumed run)."""
+    return [sys.executable, "-m", "hrlfd.cli", "train", "--resume", str(run_dir), f"frames={frames}"]
+
+
+def run_one(
+    out: Path, name: str, overrides: Sequence[str], seed: int, frames: int, extra: Sequence[str]
+) -> Path:
+    run_dir = run_dir_for(out, name, seed)
+    state = run_state(run_dir)
+    if state == "done":
+        return run_dir
+    if state == "resume":
+        cmd = resume_command(run_dir, frames)
+    else:
+        if run_dir.exists():  # a start that died before its first checkpoint
+            shutil.rmtree(run_dir)
+        cmd = train_command(overrides, seed, frames, run_dir, extra)
     t = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True)
-    print(f"{name}: exit {res.returncode} in {time.perf_counter() - t:.0f} s", flush=True)
+    print(f"{run_dir.name} ({state}): exit {res.returncode} in {time.perf_counter() - t:.0f} s", flush=True)
     if res.returncode != 0:
         print(res.stderr[-2000:], file=sys.stderr)
     return run_dir
 
 
-def summarize(run_dir: Path, until: int | None = None) -> dict[str, float]:
-    """Frames and wall time to 5.5, stability after it, final reward and steps, peak RSS — over the evaluations up
-    to ``until`` frames (all of them by default)."""
-    rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
-    if until is not None:
-        rows = [r for r in rows if int(r["frames"]) <= until]
-    frames = [int(r["frames"]) for r in rows]
-    reward = [float(r["eval_reward"]) for r in rows]
-    wall = [float(r["wall_s"]) for r in rows]
-    hit = next((i for i, r in enumerate(reward) if r >= THRESHOLD), None)
-    after = reward[hit + 1 :] if hit is not None else []
-    steps = [float(r["eval_success_steps"]) for r in rows if r.get("eval_success_steps") not in ("", "nan")]
+# ------------------------------------------------------------------------------------------------- statistics
+def _f(row: Row, key: str) -> float:
+    value = row.get(key)
+    if value is None:
+        return math.nan
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def read_rows(run_dir: Path, until: int | None = None) -> list[dict[str, float]]:
+    """``metrics.csv`` as rows of floats (NaN for empty cells), those up to ``until`` frames when given."""
+    with (run_dir / "metrics.csv").open(newline="") as f:
+        rows = [{k: _f(r, k) for k in r if k is not None} for r in csv.DictReader(f)]
+    rows = [r for r in rows if math.isfinite(r.get("frames", math.nan))]
+    return [r for r in rows if until is None or r["frames"] <= until]
+
+
+def frames_to_threshold(rows: Sequence[Row], threshold: float = THRESHOLD) -> float:
+    """Frames of the first evaluation with ``eval_reward ≥ threshold``; NaN if none reached it."""
+    for r in rows:
+        if _f(r, "eval_reward") >= threshold:
+            return _f(r, "frames")
+    return math.nan
+
+
+def median_inf(xs: Sequence[float]) -> float:
+    """Median with NaN (not reached) counted as +∞; NaN for no values."""
+    if len(xs) == 0:
+        return math.nan
+    return float(statistics.median([math.inf if math.isnan(x) else float(x) for x in xs]))
+
+
+def iqm_interval(values: Sequence[float], reps: int = 2000, seed: int = 0) -> tuple[float, float, float]:
+    """``(IQM, lo, hi)``: the interquartile mean (25 % trimmed mean) of ``values`` and its 95 % stratified-
+    bootstrap percentile interval (``rliable``, ``reps`` resamples, seeded by ``seed``).
+
+    rliable 1.2's ``StratifiedBootstrap`` draws its resample indices from NumPy's global generator, not from the
+    ``random_state`` it is given, so the global generator is seeded for the call (and its state restored after)
+    to make the interval reproducible. Non-finite values are dropped; NaNs for none left.
+    """
+    from rliable import library as rly
+    from rliable import metrics
+
+    x = np.asarray([v for v in values if math.isfinite(v)], dtype=np.float64)
+    if x.size == 0:
+        return math.nan, math.nan, math.nan
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)  # arch: random_state → generator
+            point, interval = rly.get_interval_estimates(
+                {"x": x[:, None]},  # (runs, tasks = 1)
+                lambda s: np.array([metrics.aggregate_iqm(s)]),
+                reps=reps,
+                random_state=np.random.RandomState(seed),
+            )
+    finally:
+        np.random.set_state(saved)
+    return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
+
+
+def stability(
+    rows: Sequence[Row], until: float = 500_000, threshold: float = THRESHOLD, level: float = STABLE_LEVEL
+) -> float:
+    """Share of the evaluations after the first ``eval_reward ≥ threshold`` (up to ``until`` frames) with
+    ``eval_reward ≥ level``; NaN if the threshold was never reached or no evaluation follows it."""
+    hit = next((i for i, r in enumerate(rows) if _f(r, "eval_reward") >= threshold), None)
+    if hit is None:
+        return math.nan
+    later = [_f(r, "eval_reward") for r in rows[hit + 1 :] if _f(r, "frames") <= until]
+    if not later:
+        return math.nan
+    return sum(v >= level for v in later) / len(later)
+
+
+def final_value(rows: Sequence[Row], key: str) -> float:
+    """``key`` at the last evaluation (NaN if absent or empty there)."""
+    return _f(rows[-1], key) if rows else math.nan
+
+
+def frames_per_second(rows: Sequence[Row]) -> float:
+    """frames / wall_s at the last evaluation."""
+    if not rows:
+        return math.nan
+    wall = _f(rows[-1], "wall_s")
+    return _f(rows[-1], "frames") / wall if wall > 0 else math.nan
+
+
+def summarize_config(
+    runs: Mapping[int, Sequence[Row]], reps: int = 2000, seed: int = 0, stable_until: float = 500_000
+) -> dict[str, Any]:
+    """The table's numbers for one configuration from its runs' rows (``{seed: rows}``, runs with rows only)."""
+    seeds = sorted(runs)
+    hit = {s: frames_to_threshold(runs[s]) for s in seeds}
+    budget = {s: max(_f(r, "frames") for r in runs[s]) for s in seeds}
+    capped = [hit[s] if math.isfinite(hit[s]) else budget[s] for s in seeds]
+    stab = {s: stability(runs[s], stable_until) for s in seeds}
+    stab_ok = [v for v in stab.values() if math.isfinite(v)]
+    steps = [v for v in (final_value(runs[s], "eval_success_steps") for s in seeds) if math.isfinite(v)]
+    fps = [v for v in (frames_per_second(runs[s]) for s in seeds) if math.isfinite(v)]
+    final = [final_value(runs[s], "eval_reward") for s in seeds]
     return {
-        "frames_to_5.5": frames[hit] if hit is not None else math.nan,
-        "wall_to_5.5": wall[hit] if hit is not None else math.nan,
-        "stable_frac": (sum(r >= 5.0 for r in after) / len(after)) if after else math.nan,
-        "final_reward": reward[-1],
-        "final_success_steps": steps[-1] if steps else math.nan,
-        "peak_rss_mb": _peak_rss(run_dir, rows),
+        "seeds": seeds,
+        "frames_to_threshold": hit,
+        "budget": budget,
+        "reached": sum(math.isfinite(v) for v in hit.values()),
+        "median_frames_to_threshold": median_inf(list(hit.values())),
+        "iqm_frames_to_threshold": iqm_interval(capped, reps, seed),
+        "final_reward": dict(zip(seeds, final)),
+        "iqm_final_reward": iqm_interval(final, reps, seed),
+        "stability": stab,
+        "stability_worst": min(stab_ok) if stab_ok else math.nan,
+        "stability_seeds": len(stab_ok),
+        "final_success_steps_mean": statistics.mean(steps) if steps else math.nan,
+        "final_success_steps_seeds": len(steps),
+        "fps_median": statistics.median(fps) if fps else math.nan,
     }
 
 
-def _peak_rss(run_dir: Path, rows: list[dict[str, str]]) -> float:
-    """From ``system.csv`` (runs since resumable checkpoints), else the older ``metrics.csv`` column."""
-    system = run_dir / "system.csv"
-    if system.is_file():
-        rows = list(csv.DictReader(system.read_text().splitlines()))
-    return max((float(r.get("peak_rss_mb") or "nan") for r in rows), default=math.nan)
+# ------------------------------------------------------------------------------------------------------ output
+def _k(frames: float) -> str:
+    if math.isinf(frames) or math.isnan(frames):
+        return "∞" if math.isinf(frames) else "–"
+    return f"{frames / 1000:.{0 if frames >= 10_000 else 1}f}k"
 
 
-def mean_t95(xs: list[float]) -> str:
-    """mean ± the 95 % Student-t half-width over seeds (n − 1 degrees of freedom)."""
-    from hrlfd.plots import t_quantile
+def _ci(est: tuple[float, float, float], fmt) -> str:
+    point, lo, hi = est
+    return "–" if math.isnan(point) else f"{fmt(point)} [{fmt(lo)}, {fmt(hi)}]"
 
-    if len(xs) < 2:
-        return f"{xs[0]:.2f}" if xs else "–"
-    half = t_quantile(len(xs) - 1) * statistics.stdev(xs) / math.sqrt(len(xs))
-    return f"{statistics.mean(xs):.2f} ± {half:.2f}"
+
+def table_row(name: str, s: Mapping[str, Any], demo: str) -> str:
+    n = len(s["seeds"])
+    stab = "–" if math.isnan(s["stability_worst"]) else f"{s['stability_worst']:.2f} ({s['stability_seeds']})"
+    steps = s["final_success_steps_mean"]
+    steps_txt = "–" if math.isnan(steps) else f"{steps:.1f}"
+    if 0 < s["final_success_steps_seeds"] < n:
+        steps_txt += f" ({s['final_success_steps_seeds']}/{n})"
+    med = s["median_frames_to_threshold"]
+    return (
+        f"| {name} | {n} ({seeds_label(s['seeds'])}) | {'∞ (not reached)' if math.isinf(med) else _k(med)} | "
+        f"{s['reached']}/{n} | {_ci(s['iqm_frames_to_threshold'], _k)} | "
+        f"{_ci(s['iqm_final_reward'], lambda v: f'{v:.2f}')} | {stab} | {steps_txt} | {demo} | "
+        f"{'–' if math.isnan(s['fps_median']) else format(s['fps_median'], '.0f')} |"
+    )
+
+
+def markdown_table(rows: Sequence[str]) -> str:
+    head = (
+        f"| config | seeds | frames to {THRESHOLD} (median, unreached = ∞) | reached | "
+        f"frames to {THRESHOLD}: IQM (unreached = budget) [95 % CI] | final reward: IQM [95 % CI] | "
+        f"stable ≥ {STABLE_LEVEL} after {THRESHOLD} (worst seed; seeds) | final steps to goal (mean) | "
+        "demo steps | frames/s (median) |"
+    )
+    return "\n".join([head, "|---" * 10 + "|", *rows])
+
+
+def _json_num(x: Any) -> Any:
+    """JSON has no ∞/NaN: +∞ → ``"inf"``, NaN → null; containers recursively."""
+    if isinstance(x, dict):
+        return {str(k): _json_num(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_json_num(v) for v in x]
+    if isinstance(x, float):
+        return None if math.isnan(x) else "inf" if math.isinf(x) else x
+    return x
 
 
 def demo_steps(quality: int | None) -> str:
@@ -108,73 +440,145 @@ def demo_steps(quality: int | None) -> str:
     return f"{len(demo)}" + ("" if maze_reached_goal(demo) else " (timeout)")
 
 
-def median_ci(xs: list[float]) -> str:
-    """Median over all seeds, a seed that never reached the threshold counting as +∞ (so the median is "not
-    reached" when half the seeds or more never got there), then [min, max] of the seeds that did."""
-    ok = sorted(x for x in xs if not math.isnan(x))
-    if not ok:
-        return "not reached"
-    missing = len(xs) - len(ok)
-    med = statistics.median(ok + [math.inf] * missing)
-    head = "not reached" if math.isinf(med) else f"{med:.0f}"
-    return f"{head} [{ok[0]:.0f}, {ok[-1]:.0f}]" + (f" ({missing} not reached)" if missing else "")
+def _peak_rss(run_dir: Path) -> float:
+    """From ``system.csv`` (runs since resumable checkpoints), else the older ``metrics.csv`` column."""
+    path = run_dir / "system.csv" if (run_dir / "system.csv").is_file() else run_dir / "metrics.csv"
+    rows = list(csv.DictReader(path.read_text().splitlines()))
+    return max((v for v in (_f(r, "peak_rss_mb") for r in rows) if math.isfinite(v)), default=math.nan)
 
 
-def main() -> None:
+def plot_by_config(dirs_by_config: Mapping[str, Mapping[int, Path]], out: Path) -> list[Path]:
+    """Learning curves with one group per configuration, plus per-run heatmaps and paths.
+
+    :func:`hrlfd.plots.plot_runs` groups runs by their config's ``algo (demo)``, which would pool configurations
+    that differ only in other keys. A run directory without ``config.yaml`` is labelled by its directory name, so
+    the curves are drawn from views ``<out>/plot_view/s<seed>/<name>/metrics.csv`` (links to the runs'), pooling
+    the seeds of each name; the per-run figures come from the run directories themselves.
+    """
+    from hrlfd.plots import plot_heatmaps, plot_paths, plot_runs
+
+    view = out / "plot_view"
+    if view.exists():
+        shutil.rmtree(view)
+    views, runs = [], []
+    for name, dirs in dirs_by_config.items():
+        for seed, d in dirs.items():
+            v = view / f"s{seed}" / safe_name(name)
+            v.mkdir(parents=True)
+            try:
+                os.symlink((d / "metrics.csv").resolve(), v / "metrics.csv")
+            except OSError:
+                shutil.copyfile(d / "metrics.csv", v / "metrics.csv")
+            views.append(v)
+            runs.append(d)
+    written = plot_runs(views, out, threshold=THRESHOLD)
+    for d in runs:
+        for fn, prefix in ((plot_heatmaps, "heatmaps"), (plot_paths, "paths")):
+            try:
+                p = fn(d, out / f"{prefix}_{d.name}.png")
+            except (ValueError, KeyError, RuntimeError) as e:
+                warnings.warn(f"skipped {prefix} of {d}: {e}", stacklevel=2)
+                continue
+            if p is not None:
+                written.append(p)
+    return written
+
+
+# --------------------------------------------------------------------------------------------------------- main
+def main(argv: Sequence[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--algos", nargs="+", default=["hrl0", "hrac", "hrl_rs", "rbrs"])
-    p.add_argument("--qualities", nargs="+", type=int, default=[3, 4, 5])
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    p.add_argument("--configs", type=Path, default=None, help="YAML mapping name: [key=value, ...]")
+    p.add_argument("--only", nargs="+", default=None, metavar="NAME", help="run/summarize only these configs")
+    p.add_argument("--algos", nargs="+", default=None, help="without --configs: algos (default all four)")
+    p.add_argument("--qualities", nargs="+", type=int, default=None, help="without --configs (default 3 4 5)")
+    p.add_argument("--seeds", nargs="+", default=["0-4"], help="seeds or ranges, e.g. 0 1 2 or 5-14")
     p.add_argument("--frames", type=int, default=500_000)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", type=Path, default=Path("benchmarks/out/maze_compare"))
     p.add_argument("--until", type=int, default=None, help="summarize the evaluations up to this many frames")
+    p.add_argument(
+        "--stable-until", type=int, default=500_000, help="stability counts evaluations up to here"
+    )
+    p.add_argument("--reps", type=int, default=2000, help="bootstrap resamples of the IQM intervals")
+    p.add_argument("--bootstrap-seed", type=int, default=0)
     p.add_argument("--summary-only", action="store_true", help="summarize finished runs; start none")
-    p.add_argument("extra", nargs="*", help="key=value overrides passed to every run")
-    a = p.parse_args()
-    jobs = []
-    for algo in a.algos:
-        qualities = [None] if algo in ("hrl0", "hrac") else a.qualities
-        for q in qualities:
-            for s in a.seeds:
-                jobs.append((algo, q, s))
+    p.add_argument("extra", nargs="*", help="key=value overrides passed to every fresh run")
+    a = p.parse_args(argv)
+    try:
+        if a.configs is not None:
+            if a.algos is not None or a.qualities is not None:
+                p.error("--configs replaces --algos/--qualities; give one or the other")
+            configs = load_config_set(a.configs)
+        else:
+            configs = generated_config_set(
+                a.algos or ["hrl0", "hrac", "hrl_rs", "rbrs"], a.qualities or [3, 4, 5]
+            )
+        configs = select_configs(configs, a.only)
+        extra = check_overrides(None, a.extra)
+        seeds = parse_seeds(a.seeds)
+    except ValueError as e:
+        p.error(str(e))
+    jobs = [(name, overrides, s) for name, overrides in configs.items() for s in seeds]
     if a.summary_only:
-        dirs = [a.out / "runs" / run_name(*j) for j in jobs]
+        dirs = [run_dir_for(a.out, name, s) for name, _, s in jobs]
     else:
         with ThreadPoolExecutor(a.jobs) as pool:
-            dirs = list(pool.map(lambda j: run_one(a.out, *j, a.frames, a.extra), jobs))
-    groups: dict[str, list[dict[str, float]]] = {}
-    for (algo, q, _), d in zip(jobs, dirs):
-        if (d / "metrics.csv").is_file():
-            groups.setdefault(f"{algo}" + (f" q{q}" if q else ""), []).append(summarize(d, a.until))
-    lines = [
-        "| variant | seeds | frames to 5.5 (median, unreached = ∞ [min, max of reached]) | wall s to 5.5 | stable ≥5.0 after (worst seed) | "
-        "final reward (mean ± 95 % t) | final reward [min, max] | final steps to goal | demo steps | peak RSS MB |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    qualities = {}
-    for algo, q, _ in jobs:
-        qualities[f"{algo}" + (f" q{q}" if q else "")] = q
-    for g, rs in groups.items():
-        stable = [r["stable_frac"] for r in rs if not math.isnan(r["stable_frac"])]
-        finals = [r["final_reward"] for r in rs]
-        steps = [r["final_success_steps"] for r in rs if not math.isnan(r["final_success_steps"])]
-        lines.append(
-            f"| {g} | {len(rs)} | {median_ci([r['frames_to_5.5'] for r in rs])} | "
-            f"{median_ci([r['wall_to_5.5'] for r in rs])} | "
-            f"{(min(stable) if stable else math.nan):.2f} | "
-            f"{mean_t95(finals)} | [{min(finals):.2f}, {max(finals):.2f}] | "
-            f"{(statistics.mean(steps) if steps else math.nan):.1f} | {demo_steps(qualities[g])} | "
-            f"{max((r['peak_rss_mb'] for r in rs if not math.isnan(r['peak_rss_mb'])), default=math.nan):.0f} |"
-        )
-    table = "\n".join(lines)
+            dirs = list(pool.map(lambda j: run_one(a.out, *j, a.frames, extra), jobs))
+
+    runs: dict[str, dict[int, list[dict[str, float]]]] = {name: {} for name in configs}
+    run_dirs: dict[str, dict[int, Path]] = {name: {} for name in configs}
+    unfinished = []
+    for (name, _, s), d in zip(jobs, dirs):
+        if not (d / "metrics.csv").is_file():
+            continue
+        rows = read_rows(d, a.until)
+        if rows:
+            runs[name][s] = rows
+            run_dirs[name][s] = d
+            if run_state(d) != "done":
+                unfinished.append(d.name)
+    summaries: dict[str, dict[str, Any]] = {}
+    lines = []
+    for name, overrides in configs.items():
+        if not runs[name]:
+            continue
+        summ = summarize_config(runs[name], a.reps, a.bootstrap_seed, a.stable_until)
+        summ["overrides"] = overrides
+        summ["demo_steps"] = demo_steps(demo_quality(overrides))
+        rss = [v for v in (_peak_rss(d) for d in run_dirs[name].values()) if math.isfinite(v)]
+        summ["peak_rss_mb"] = max(rss, default=math.nan)
+        summaries[name] = summ
+        lines.append(table_row(name, summ, summ["demo_steps"]))
+    used = sorted({s for r in runs.values() for s in r})
+    header = (
+        f"Seeds used: {seeds_label(used) or 'none'} (asked: {seeds_label(seeds)}); "
+        f"evaluations up to {f'{a.until} frames' if a.until else 'the end'}; "
+        f"IQM intervals: 95 % stratified bootstrap (rliable), {a.reps} resamples, seed {a.bootstrap_seed}."
+    )
+    missing = [n for n in configs if not runs[n]]
+    notes = [f"No runs yet: {', '.join(missing)}."] if missing else []
+    if unfinished:
+        notes.append(f"Unfinished (no curve.png): {', '.join(unfinished)}.")
+    table = "\n".join([header, *notes, "", markdown_table(lines)])
     print(table)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / (f"table_{a.until // 1000}k.md" if a.until else "table.md")).write_text(table + "\n")
-    from hrlfd.plots import plot_runs
-
-    for path in plot_runs([d for d in dirs if (d / "metrics.csv").is_file()], a.out):
-        print(path)
+    summary = {
+        "threshold": THRESHOLD,
+        "stable_level": STABLE_LEVEL,
+        "stable_until": a.stable_until,
+        "until": a.until,
+        "frames": a.frames,
+        "reps": a.reps,
+        "bootstrap_seed": a.bootstrap_seed,
+        "note": "IQM entries are [point, lo, hi]; 'inf' = not reached; null = NaN (undefined)",
+        "configs": summaries,
+    }
+    summary_name = f"summary_{a.until // 1000}k.json" if a.until else "summary.json"
+    (a.out / summary_name).write_text(json.dumps(_json_num(summary), indent=2, ensure_ascii=False) + "\n")
+    if any(run_dirs.values()):
+        for path in plot_by_config({n: ds for n, ds in run_dirs.items() if ds}, a.out):
+            print(path)
 
 
 if __name__ == "__main__":
