@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# The long Ant runs (1M frames each), one after another on one core, each started or resumed where it stopped.
+# They run from a git worktree pinned at one commit, with its own virtual environment, so that later changes to
+# the checkpoint format cannot break their checkpoints:
+#
+#   git worktree add --detach ../longruns <commit>
+#   (cd ../longruns && python3 -m venv .venv && .venv/bin/pip install -e .)
+#   nohup bash benchmarks/long_ant_runs.sh ../longruns >> ../longruns/long_ant_runs.log 2>&1 &
+#
+# Run it again in every session on the same machine: finished runs are skipped, unfinished ones resume from their
+# last checkpoint. CORE picks the CPU core (default 1).
+set -uo pipefail
+wt=$(cd "${1:?usage: long_ant_runs.sh WORKTREE}" && pwd)
+core=${CORE:-1}
+cd "$wt"
+export WANDB_MODE=offline WANDB_SILENT=true OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+hrlfd=(taskset -c "$core" "$wt/.venv/bin/hrlfd")
+echo "$(date -Is) long runs from $(git -C "$wt" rev-parse HEAD) on core $core"
+[ -f gather_q4.pt ] || "${hrlfd[@]}" demo make ant_gather quality=4 seed=0 out=gather_q4.pt
+# name | recipe and overrides
+runs=(
+  "ant_gather-rbrs-q4-s0|ant_gather algo=rbrs demo=gather_q4.pt seed=0 frames=1000000"
+  "ant_maze-hrac-s0|ant_maze algo=hrac demo=null seed=0 frames=1000000"
+  "ant_gather-hrac-s0|ant_gather algo=hrac demo=null seed=0 frames=1000000"
+)
+for entry in "${runs[@]}"; do
+  name=${entry%%|*}
+  args=${entry#*|}
+  dir=runs/$name
+  if [ -f "$dir/config.yaml" ]; then
+    echo "$(date -Is) resume $dir"
+    "${hrlfd[@]}" train --resume "$dir" || { echo "$(date -Is) $dir stopped with $?"; exit 1; }
+  else
+    echo "$(date -Is) start $dir: $args"
+    # shellcheck disable=SC2086
+    "${hrlfd[@]}" train $args run_dir="$dir" || { echo "$(date -Is) $dir stopped with $?"; exit 1; }
+  fi
+done
+echo "$(date -Is) all long runs done"
