@@ -103,6 +103,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_eval(args: argparse.Namespace) -> int:
     from hrlfd.runs import load_config
 
+    if args.episodes < 1:
+        raise HrlfdError(f"episodes must be ≥ 1, got {args.episodes}")
     cfg = load_config(Path(args.run_dir))
     module = recipe_module(cfg.get("recipe", ""))
     result = module.evaluate_run(Path(args.run_dir), episodes=args.episodes, seed=args.seed)

@@ -1,0 +1,95 @@
+"""Every CLI error path a user can reach: one line ``hrlfd: error: …`` naming the problem, exit code 2, and the
+installed ``hrlfd`` console script itself."""
+
+import shutil
+import subprocess
+import sys
+
+import pytest
+import torch
+import yaml
+
+from hrlfd.cli import main
+
+
+def _one_line(capsys, code: int, message: str) -> None:
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and err.startswith("hrlfd: error:"), err
+    assert message in err, err
+
+
+@pytest.fixture
+def run_without_checkpoint(tmp_path):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "config.yaml").write_text(yaml.safe_dump({"recipe": "maze", "seed": 0}))
+    (run_dir / "metrics.csv").write_text("frames,eval_reward\n")
+    return run_dir
+
+
+def test_train_refuses_a_non_empty_run_dir(tmp_path, capsys):
+    run_dir = tmp_path / "taken"
+    run_dir.mkdir()
+    (run_dir / "notes.txt").write_text("someone's files")
+    _one_line(capsys, main(["train", "maze", "logger=none", f"run_dir={run_dir}"]), str(run_dir))
+    assert (run_dir / "notes.txt").read_text() == "someone's files"
+
+
+def test_eval_and_extract_need_a_checkpoint(run_without_checkpoint, capsys):
+    _one_line(capsys, main(["eval", str(run_without_checkpoint)]), "has no checkpoint")
+    _one_line(capsys, main(["demo", "extract", str(run_without_checkpoint)]), "has no checkpoint")
+
+
+@pytest.mark.parametrize("episodes", ["0", "-3"])
+def test_eval_and_extract_refuse_no_episodes(run_without_checkpoint, capsys, episodes):
+    _one_line(
+        capsys, main(["eval", str(run_without_checkpoint), "--episodes", episodes]), "episodes must be ≥ 1"
+    )
+    code = main(["demo", "extract", str(run_without_checkpoint), f"episodes={episodes}"])
+    _one_line(capsys, code, "episodes must be ≥ 1")
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the message of a machine without a GPU")
+def test_device_cuda_without_a_gpu(tmp_path, capsys):
+    run_dir = tmp_path / "never"
+    code = main(["train", "maze", "logger=none", "device=cuda", f"run_dir={run_dir}"])
+    _one_line(capsys, code, "cuda")
+    assert not run_dir.exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["demo", "make", "moon"], "unknown demo task 'moon'"),
+        (["demo", "make", "maze", "quality=high"], "must be integers"),
+        (["demo", "make", "maze", "colour=red"], "unknown demo option(s) colour"),
+        (["demo", "make", "maze", "quality"], "key=value"),
+        (["demo", "extract", "RUN", "pick=first"], "unknown pick 'first'"),
+        (["demo", "extract", "RUN", "episodes=many"], "must be integers"),
+    ],
+)
+def test_demo_command_errors(tmp_path, capsys, argv, message):
+    argv = [str(tmp_path) if a == "RUN" else a for a in argv]
+    _one_line(capsys, main(argv), message)
+
+
+def test_demo_import_errors(tmp_path, capsys):
+    import numpy as np
+
+    np.save(tmp_path / "s.npy", np.zeros((4, 2)))
+    np.save(tmp_path / "g.npy", np.zeros((4, 2)))
+    files = ["--states", str(tmp_path / "s.npy"), "--subgoals", str(tmp_path / "g.npy")]
+    out = ["--out", str(tmp_path / "x.pt")]
+    _one_line(capsys, main(["demo", "import", "moon", *files, *out]), "unknown demo task 'moon'")
+    _one_line(capsys, main(["demo", "import", "maze", *files, *out]), "the Maze import needs --actions")
+    assert not (tmp_path / "x.pt").exists()
+
+
+def test_installed_console_script(tmp_path):
+    """The ``hrlfd`` executable that ``pip install`` put on PATH (not ``python -m``), as a user's shell runs it."""
+    exe = shutil.which("hrlfd") or str(__import__("pathlib").Path(sys.executable).parent / "hrlfd")
+    res = subprocess.run([exe, "train", "maze", "k=0"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and res.stderr.strip().splitlines() == ["hrlfd: error: k must be ≥ 1, got 0"]
+    res = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and "train" in res.stdout and "demo" in res.stdout
