@@ -144,7 +144,10 @@ class ManagerLoss(GoalTD3Loss):
         return self.actor_objective(tensordict, x, a, q_weight)
 
     def actor_objective(self, tensordict, x, a, q_weight: float = 1.0):
-        loss, meta = super().actor_objective(tensordict, x, a)
+        if q_weight == 0:  # the −Q term's gradient is exactly zero: skip the critic, keep zero gradients
+            loss, meta = (a * 0).sum(), {}
+        else:
+            loss, meta = super().actor_objective(tensordict, x, a)
         hinges = self.subgoal_hinges(tensordict, a)
         zero = loss.detach() * 0
         adj = hinges["adjacency_hinge"].mean() if "adjacency_hinge" in hinges else zero
