@@ -50,7 +50,7 @@ def subgoal_map(run_dir: Path) -> dict:
 def draw(result: dict, out: Path, title: str) -> None:
     from matplotlib.figure import Figure
 
-    from hrlfd.plots import _mark_start_goal, _save, _style_maze_axes
+    from hrlfd.plots import _mark_start_goal, _maze_start_goal, _save, _style_maze_axes
 
     fig = Figure(figsize=(7.0, 4.8), dpi=110, layout="constrained")
     ax = fig.add_subplot()
@@ -60,7 +60,7 @@ def draw(result: dict, out: Path, title: str) -> None:
         ax.annotate(
             "", xy=(gc, gr), xytext=(c, r), arrowprops={"arrowstyle": "->", "color": colours[k], "lw": 0.8}
         )
-    _mark_start_goal(ax)
+    _mark_start_goal(ax, *_maze_start_goal())
     _style_maze_axes(ax, result["walls"].shape)
     ax.set_title(title, fontsize="small")
     _save(fig, out)
