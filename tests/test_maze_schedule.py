@@ -136,3 +136,41 @@ def test_bfs_reward_reading_trains(tmp_path):
         rows = list(csv.DictReader(f))
     hinge = [float(r["reachability_hinge"]) for r in rows if r.get("reachability_hinge")]
     assert hinge and max(hinge) > 0  # the reward form logs its penalty from the critic's step
+
+
+def test_the_episode_layout_resumes_as_if_never_stopped(tmp_path, capsys, monkeypatch):
+    """HRAC's layout (the default) with 20-step episodes, HRAC's evaluation cadence and the reward-form reading:
+    stopped in the main phase by a signal and resumed, the run's rows equal an uninterrupted run's."""
+    extra = [
+        *TINY,
+        "algo=rbrs",
+        "demo=maze_q4",
+        "reach_form=reward",
+        "reach_distance=bfs",
+        "reach_demo=ahead",
+        "m=2",
+        "max_steps=20",
+        "ctrl_layout=episode",
+        "eval_every_episodes=8",
+        "checkpoint_every=400",
+    ]
+
+    def rows(run_dir):
+        with open(run_dir / "metrics.csv", newline="") as f:
+            return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+    assert main(["train", "maze", *extra, f"run_dir={tmp_path / 'ref'}"]) == 0
+    original = maze.MazeTrainer._boundary
+
+    def stop_at_1520(self, *args):
+        if self.frames == 1520 and self.stop_signal is None:
+            self.stop_signal = "SIGTERM"
+        return original(self, *args)
+
+    with monkeypatch.context() as m:
+        m.setattr(maze.MazeTrainer, "_boundary", stop_at_1520)
+        assert main(["train", "maze", *extra, f"run_dir={tmp_path / 'run'}"]) == 130
+    capsys.readouterr()
+    assert main(["train", "--resume", str(tmp_path / "run")]) == 0
+    assert rows(tmp_path / "run") == rows(tmp_path / "ref")
+    assert len(rows(tmp_path / "ref")) >= 5
