@@ -238,3 +238,22 @@ def test_q_weight_zero_steps_the_actor_on_its_hinges_alone():
     hinge_only, _ = loss.actor_loss(td, q_weight=0.0)
     torch.testing.assert_close(full, hinge_only - 7.0)
     torch.testing.assert_close(hinge_only, meta["loss_reachability_hinge"])
+
+
+def test_a_wall_subgoal_is_measured_from_the_agents_side_of_the_wall():
+    """(4, 3) is the wall between the left corridor (4, 2) and the goal (4, 4). From (4, 2) a controller sent
+    there stops at (4, 2), 20-odd steps from G; from (4, 4) it is already there."""
+    from hrlfd.envs.maze import free_neighbours
+
+    table = cell_distance_table()
+    kw = dict(m=1.0, k=10.0, distance="table", cell_table=table, grid_shape=MAZE_SHAPE)
+    goal = torch.tensor([[4.0, 4.0]])
+    plain = ReachabilityTerm(goal, **kw)
+    sided = ReachabilityTerm(goal, free_neighbours=free_neighbours(), **kw)
+    here = torch.tensor([[4.0, 2.0], [4.0, 4.0], [4.0, 2.0]])
+    target = torch.tensor([[4.0, 3.0], [4.0, 3.0], [5.0, 2.0]])
+    assert plain(here, target)[0] == 0  # the wall counts as one step from G
+    bfs = float(bfs_distances(MAZE_GOAL)[4, 2])
+    assert bfs > 15
+    below = float(bfs_distances(MAZE_GOAL)[5, 2])  # a free subgoal is its own stop cell
+    torch.testing.assert_close(sided(here, target), torch.tensor([bfs + 1 - 1, 0.0, below - 1]))
