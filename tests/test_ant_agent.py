@@ -96,7 +96,7 @@ def test_correction_scores_match_a_per_row_loop_and_respect_length():
                 g_i = cand[b, c] + obs[b, 0, :2] - obs[b, i, :2]
                 ref -= 0.5 * (actions[b, i] - ctrl(obs[b, i], g_i)).square().sum()
             torch.testing.assert_close(scores[b, c], torch.as_tensor(ref), rtol=1e-5, atol=1e-4)
-    assert scores[:, 0].argmax() is not None and (scores.argmax(-1) == 0).all()  # the true g was stored
+    assert (scores.argmax(-1) == 0).all()  # the true g was stored
 
 
 def test_bfloat16_correction_ranks_like_float32():

@@ -72,8 +72,16 @@ def test_off_policy_correction_relabels_the_critics_subgoals(tmp_path, capsys):
 
 
 def test_csv_logger(tmp_path, capsys):
+    """TorchRL's CSVLogger gets every evaluation row: one ``step,value`` file per logged column, equal to
+    ``metrics.csv`` at the same frames."""
     run_dir = _train(tmp_path, capsys, "algo=hrl0", "demo=null", "logger=csv")
-    assert list((run_dir / "logs").rglob("*.csv"))
+    rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
+    scalars = {p.stem: p for p in (run_dir / "logs").rglob("scalars/*.csv")}
+    assert {"eval_reward", "eval_success", "loss_controller", "loss_manager_critic"} <= set(scalars)
+    for name in ("eval_reward", "loss_manager_critic"):
+        logged = [line.split(",") for line in scalars[name].read_text().split()]
+        expected = [(int(r["frames"]), float(r[name])) for r in rows if r[name] != ""]
+        assert len(expected) >= 2 and [(int(f), float(v)) for f, v in logged] == expected
 
 
 BAD = [

@@ -415,7 +415,7 @@ def test_draw_maze_demo_writes_png(tmp_path: Path) -> None:
     path = draw_maze_demo(load_demo("maze_q4"), tmp_path / "pics" / "q4.png")
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5_000
-    with pytest.raises(DemoError):
+    with pytest.raises(DemoError, match="draw_maze_demo needs"):
         draw_maze_demo(
             Demonstration(torch.zeros(1, 2), torch.zeros(1, 2), None, "test/Point-v0"), tmp_path / "x.png"
         )

@@ -160,7 +160,7 @@ def test_gae_one_is_the_monte_carlo_segment_return():
 
 
 def test_shaping_needs_a_potential():
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="needs a demonstration potential"):
         _a2c(None, 1.0)
 
 
@@ -216,7 +216,7 @@ def test_manager_hinges_reach_actor_not_adjacency_net():
 
 
 def test_reachability_needs_demo():
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="needs a demonstration"):
         _manager(20.0, 20.0, demo=False)
 
 

@@ -94,5 +94,5 @@ def test_controller_updates_drop_the_table_every_refresh_period():
     corr.refresh()
     corr.controller_updated(4)  # several at once: 3 → 7 passes 6
     assert corr.table is None
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="refresh_every must be ≥ 1"):
         CellSubgoalCorrection(mlp(4, 4, 16), free_cells(), MAZE_SHAPE, refresh_every=0)

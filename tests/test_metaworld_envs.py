@@ -155,7 +155,7 @@ def test_unknown_task_and_bad_horizon_raise_one_line():
     assert "\n" not in str(err.value)
     with pytest.raises(HrlfdError, match="max_episode_steps"):
         make_metaworld_env("door_open", seed=0, max_episode_steps=501)
-    with pytest.raises(HrlfdError):
+    with pytest.raises(HrlfdError, match="unknown Meta-World task 'reach'"):
         scripted_expert("reach")
 
 

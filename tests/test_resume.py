@@ -2,6 +2,7 @@
 
 import csv
 import json
+import math
 import os
 import signal
 import subprocess
@@ -74,7 +75,7 @@ def test_a_finished_run_is_extended_with_frames(tmp_path, capsys, reference):
     got = rows(run_dir)
     assert got[: len(rows(reference))] == rows(reference)
     assert [int(r["frames"]) for r in got[len(rows(reference)) :]] == [3200, 4000]
-    assert all(float(r["loss_manager_critic"]) == float(r["loss_manager_critic"]) for r in got[-2:])
+    assert all(math.isfinite(float(r["loss_manager_critic"])) for r in got[-2:])
     assert load_config(run_dir)["frames"] == 4000  # a later resume knows the new length
     state = torch.load(run_dir / "checkpoint" / "state.pt", weights_only=False)
     assert [at for at, _ in state["visits"]] == [int(r["frames"]) for r in got]  # heatmaps keyed by frame
