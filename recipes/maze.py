@@ -36,7 +36,7 @@ from hrlfd.envs.maze import (
     all_pairs_adjacent,
     cell_distance_table,
     free_cells,
-    free_neighbours,
+    wall_grid,
 )
 from hrlfd.errors import HrlfdError
 from hrlfd.evaluate import evaluate, rollout_episodes
@@ -340,7 +340,7 @@ def make_reachability(cfg: Config, demo) -> ReachabilityTerm | None:
         distance="table" if bfs else "psi",
         cell_table=cell_distance_table() if bfs else None,
         grid_shape=MAZE_SHAPE,
-        free_neighbours=free_neighbours() if bfs else None,
+        unreachable=wall_grid().reshape(-1) if bfs else None,
     )
 
 

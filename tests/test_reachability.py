@@ -240,20 +240,19 @@ def test_q_weight_zero_steps_the_actor_on_its_hinges_alone():
     torch.testing.assert_close(hinge_only, meta["loss_reachability_hinge"])
 
 
-def test_a_wall_subgoal_is_measured_from_the_agents_side_of_the_wall():
-    """(4, 3) is the wall between the left corridor (4, 2) and the goal (4, 4). From (4, 2) a controller sent
-    there stops at (4, 2), 20-odd steps from G; from (4, 4) it is already there."""
-    from hrlfd.envs.maze import free_neighbours
-
+def test_a_subgoal_in_a_wall_is_farther_than_any_reachable_cell():
+    """(4, 3) is the wall between the left corridor (4, 2) and the goal (4, 4): one step from G on the plain
+    table, but the controller never reaches a wall cell, so with ``unreachable`` it is farther than any cell."""
     table = cell_distance_table()
     kw = dict(m=1.0, k=10.0, distance="table", cell_table=table, grid_shape=MAZE_SHAPE)
     goal = torch.tensor([[4.0, 4.0]])
+    walls = wall_grid().reshape(-1)
     plain = ReachabilityTerm(goal, **kw)
-    sided = ReachabilityTerm(goal, free_neighbours=free_neighbours(), **kw)
-    here = torch.tensor([[4.0, 2.0], [4.0, 4.0], [4.0, 2.0]])
-    target = torch.tensor([[4.0, 3.0], [4.0, 3.0], [5.0, 2.0]])
+    strict = ReachabilityTerm(goal, unreachable=walls, **kw)
+    target = torch.tensor([[4.0, 3.0], [4.0, 2.0], [0.2, 0.4]])  # a wall, a free cell, the corner wall (0, 0)
+    here = torch.zeros(3, 2)
     assert plain(here, target)[0] == 0  # the wall counts as one step from G
+    farthest = float(table[~walls][:, ~walls].max())
+    assert strict.unreachable_distance == farthest + 1
     bfs = float(bfs_distances(MAZE_GOAL)[4, 2])
-    assert bfs > 15
-    below = float(bfs_distances(MAZE_GOAL)[5, 2])  # a free subgoal is its own stop cell
-    torch.testing.assert_close(sided(here, target), torch.tensor([bfs + 1 - 1, 0.0, below - 1]))
+    torch.testing.assert_close(strict(here, target), torch.tensor([farthest, bfs - 1, farthest]))

@@ -220,25 +220,6 @@ def all_pairs_adjacent(k: int) -> torch.Tensor:
     return (dist >= 0) & (dist <= k)
 
 
-def free_neighbours() -> tuple[torch.Tensor, torch.Tensor]:
-    """For every grid cell x (row-major ``r·W + c``) its nearest free cells N(x) by Manhattan distance o(x): an
-    (H·W, K) table of row-major indices padded with −1, and o as (H·W,) floats. A free cell is its own N(x), o = 0.
-    A subgoal in a wall is never reached; a controller sent there stops at one of N(x)."""
-    cells = free_cells()
-    h, w = MAZE_SHAPE
-    grid = torch.stack(torch.meshgrid(torch.arange(h), torch.arange(w), indexing="ij"), -1).reshape(-1, 2)
-    manhattan = (grid[:, None, :] - cells[None, :, :]).abs().sum(-1)  # (H·W, F)
-    offset = manhattan.amin(-1)
-    near = manhattan == offset[:, None]
-    k = int(near.sum(-1).max())
-    flat = cells[:, 0] * w + cells[:, 1]
-    order = torch.sort(near.float(), dim=-1, descending=True, stable=True).indices[
-        :, :k
-    ]  # the near ones first
-    table = torch.where(near.gather(-1, order), flat[order], torch.full_like(order, -1))
-    return table, offset.float()
-
-
 def cell_distance_table() -> torch.Tensor:
     """(H·W, H·W) float step distances between all grid cells (row-major ``r·W + c``), for exact d_st on the Maze.
 

@@ -15,10 +15,9 @@ with ĝ the subgoal in goal space. What this module leaves open is read three wa
   an agent ahead of the demo is not pulled back);
 * the shortest-transition distance d_st (``distance``): ``psi``, the adjacency network's estimate
   :math:`\tilde d_{st}(a, b) = (k/\varepsilon_k)\lVert\psi(a) - \psi(b)\rVert` (HRAC), or ``table``, an exact
-  distance between grid cells (BFS on the Maze, :func:`hrlfd.envs.maze.cell_distance_table`). With
-  ``free_neighbours`` a subgoal in a wall is measured from the free cell next to it that the agent would stop at
-  (the one nearest the agent), plus its distance to it: a thin wall between the agent and the demo does not make
-  the wall cell "near the demo";
+  distance between grid cells (BFS on the Maze, :func:`hrlfd.envs.maze.cell_distance_table`). A subgoal in a
+  cell the controller can never reach (``unreachable``, the Maze's walls) has no finite hitting time: it counts as
+  ``unreachable_distance`` steps from every demo state, farther than any reachable cell;
 * where it acts (in :class:`hrlfd.losses.ManagerLoss`): on the actor's proposal (differentiable through ψ) or
   subtracted from the stored transition's reward r^h, so the critic carries it to earlier decisions.
 
@@ -46,8 +45,8 @@ class ReachabilityTerm(nn.Module):
             index window, in demo steps.
         distance: ``psi`` | ``table``; cell_table: for ``table``, the (H·W, H·W) distance between grid cells
             (row-major), goal-space points being rounded and clamped to the (H, W) grid ``grid_shape``;
-            free_neighbours: for ``table``, (N(x) as a padded (H·W, K) index table, o(x)) of
-            :func:`hrlfd.envs.maze.free_neighbours`.
+            unreachable: for ``table``, an (H·W,) bool mask of the cells no subgoal can reach; they count as
+            ``unreachable_distance`` steps (default: 1 + the largest finite distance of the table).
     """
 
     def __init__(
@@ -62,7 +61,8 @@ class ReachabilityTerm(nn.Module):
         distance: str = "psi",
         cell_table: torch.Tensor | None = None,
         grid_shape: tuple[int, int] | None = None,
-        free_neighbours: tuple[torch.Tensor, torch.Tensor] | None = None,
+        unreachable: torch.Tensor | None = None,
+        unreachable_distance: float | None = None,
     ) -> None:
         super().__init__()
         if demo_set not in DEMO_SETS:
@@ -84,9 +84,10 @@ class ReachabilityTerm(nn.Module):
         self.grid_shape = grid_shape
         self.register_buffer("demo_goals", demo_goals.float())
         self.register_buffer("cell_table", None if cell_table is None else cell_table.float())
-        nbrs, offset = free_neighbours if free_neighbours is not None else (None, None)
-        self.register_buffer("cell_neighbours", nbrs)
-        self.register_buffer("cell_offset", offset)
+        self.register_buffer("unreachable", unreachable)
+        if unreachable is not None and unreachable_distance is None:
+            unreachable_distance = float(cell_table[~unreachable][:, ~unreachable].max()) + 1.0
+        self.unreachable_distance = unreachable_distance
 
     @property
     def differentiable(self) -> bool:
@@ -99,33 +100,18 @@ class ReachabilityTerm(nn.Module):
         r, c = cells[..., 0].clamp(0, h - 1), cells[..., 1].clamp(0, w - 1)
         return r * w + c
 
-    def _stop_cells(self, cells: torch.Tensor, here: torch.Tensor) -> torch.Tensor:
-        """The free cell of N(x) nearest the agent, for each subgoal cell x (free cells map to themselves)."""
-        cand = self.cell_neighbours[cells]  # (N, K), −1 padded
-        valid = cand >= 0
-        safe = cand.clamp_min(0)
-        from_here = self.cell_table[self._cells(here)[:, None], safe]
-        best = torch.where(valid, from_here, torch.full_like(from_here, float("inf"))).argmin(
-            -1, keepdim=True
-        )
-        return safe.gather(-1, best).squeeze(-1)
-
     def distances(
-        self,
-        points: torch.Tensor,
-        psi: nn.Module | None,
-        psi_points: torch.Tensor | None = None,
-        here: torch.Tensor | None = None,
+        self, points: torch.Tensor, psi: nn.Module | None, psi_points: torch.Tensor | None = None
     ) -> torch.Tensor:
-        """(N, T) estimated step distances d_st(points_i, s^D_j); ``psi_points`` = ψ(points) if already computed;
-        ``here``: the agents' positions, from whose side a subgoal in a wall is reached (``free_neighbours``)."""
+        """(N, T) estimated step distances d_st(points_i, s^D_j); ``psi_points`` = ψ(points) if already computed."""
         if self.distance == "table":
             cells = self._cells(points)
-            demo = self._cells(self.demo_goals)
-            if self.cell_neighbours is None or here is None:
-                return self.cell_table[cells][:, demo]
-            stop = self._stop_cells(cells, here)
-            return self.cell_table[stop][:, demo] + self.cell_offset[cells][:, None]
+            d = self.cell_table[cells][:, self._cells(self.demo_goals)]
+            if self.unreachable is None:
+                return d
+            return torch.where(
+                self.unreachable[cells][:, None], torch.full_like(d, self.unreachable_distance), d
+            )
         with torch.no_grad():
             psi_demo = psi(self.demo_goals)
         return (self.k / self.epsilon) * torch.cdist(
@@ -157,7 +143,7 @@ class ReachabilityTerm(nn.Module):
         """Per-sample H for goal-space positions ``here`` = φ(s) and subgoals ``target`` = ĝ, both (N, d);
         ``t``: (N,) or (N, 1) segment start times (``time`` only); ``psi_target`` = ψ(ĝ) if already computed.
         Differentiable in ``target`` for ``psi``."""
-        d = self.distances(target, psi, psi_target, here)
+        d = self.distances(target, psi, psi_target)
         here_dist = None
         if self.demo_set == "ahead":
             with torch.no_grad():
