@@ -99,9 +99,10 @@ class Config:
         "all"  # the demo states the min runs over: all | time (|j − kt| ≤ W) | ahead (j* … j* + W)
     )
     reach_window: int = 20  # W, in demo steps
-    reach_distance: str = (
-        "psi"  # d_st: psi (ψ's estimate, (k/ε_k)‖Δψ‖) | bfs (exact on the grid; reward form)
-    )
+    reach_distance: str = "psi"  # d_st: psi, ψ's estimate (k/ε_k)‖Δψ‖ | bfs, exact on the grid (reward form)
+    # bfs: a subgoal in a wall is farther than any free cell (true: it is never reached); false: as far as the
+    # free cells next to it (smaller penalties, which the critic fits better: docs/results)
+    reach_walls_unreachable: bool = False
     demo_append_goal: bool = True  # an incomplete demo gets G appended to its reachable states (paper §5.1)
     epsilon: float = 1.1  # ε_k, the embedding radius of k steps
     sim_sigma_s: float = 1.0
@@ -340,7 +341,7 @@ def make_reachability(cfg: Config, demo) -> ReachabilityTerm | None:
         distance="table" if bfs else "psi",
         cell_table=cell_distance_table() if bfs else None,
         grid_shape=MAZE_SHAPE,
-        unreachable=wall_grid().reshape(-1) if bfs else None,
+        unreachable=wall_grid().reshape(-1) if bfs and cfg.reach_walls_unreachable else None,
     )
 
 

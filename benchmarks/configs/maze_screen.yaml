@@ -4,8 +4,13 @@
 hrac: [algo=hrac, demo=null]
 # nearest ψ-space demo state ahead of the agent's (m = 3), as a penalty on the actor's proposal
 reach_actor_ahead_psi_m3: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=3, reach_form=actor, reach_distance=psi]
-# the same demo states by exact BFS distance (walls unreachable), m = 1, subtracted from r^h with η₁ = 20, 2, 0.5
-# (r^h is ±1 per segment; with η₁ = 20 the penalty averaged ≈ 17 per stored transition)
-rw_m1: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs]
-rw_m1_eta2: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, eta_reachability=2]
-rw_m1_eta05: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, eta_reachability=0.5]
+# the same demo states in ψ-space (m = 5), subtracted from r^h
+rp_ahead_m5: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=5, reach_form=reward, reach_distance=psi]
+# by exact BFS distance (a wall as far as the free cells next to it), subtracted from r^h: m = 3, m = 1, and m = 1
+# with η₁ = 2 (r^h is ±1 per segment; with η₁ = 20 the penalty averaged ≈ 17 per stored transition)
+rb_m3: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=3, reach_form=reward, reach_distance=bfs]
+rb_m1: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs]
+rb_m1_eta2: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, eta_reachability=2]
+# walls unreachable (farther than any free cell), η₁ = 2 and 0.5
+rw_m1_eta2: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, reach_walls_unreachable=true, eta_reachability=2]
+rw_m1_eta05: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, reach_walls_unreachable=true, eta_reachability=0.5]
