@@ -14,3 +14,9 @@ rb_m1_eta2: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, r
 # walls unreachable (farther than any free cell), η₁ = 2 and 0.5
 rw_m1_eta2: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, reach_walls_unreachable=true, eta_reachability=2]
 rw_m1_eta05: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, reach_walls_unreachable=true, eta_reachability=0.5]
+# the reading before this screen (nearest of all demo states in ψ-space, m = k, on the actor; σ_g = 2, no goal
+# appended), and that reading with the demo states ahead of the agent only
+rbrs_today: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=all, reach_distance=psi, demo_append_goal=false, sim_sigma_g=2.0, m=10]
+ra_ahead_m10: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_distance=psi, m=10]
+# the recipe's defaults (the README's first command)
+default: []
