@@ -99,7 +99,8 @@ class Config:
         "all"  # the demo states the min runs over: all | time (|j − kt| ≤ W) | ahead (j* … j* + W)
     )
     reach_window: int = 20  # W, in demo steps
-    reach_distance: str = "psi"  # d_st: psi, ψ's estimate (k/ε_k)‖Δψ‖ | bfs, exact on the grid (reward form)
+    # d_st: psi, ψ's estimate (k/ε_k)‖Δψ‖ | bfs, exact on the grid (read bilinearly at ĝ in the actor form)
+    reach_distance: str = "psi"
     # bfs: a subgoal in a wall is farther than any free cell (true: it is never reached); false: as far as the
     # free cells next to it (smaller penalties, which the critic fits better: docs/results)
     reach_walls_unreachable: bool = False
@@ -229,10 +230,6 @@ class Config:
         for key, allowed in _CHOICES.items():
             value = getattr(self, key)
             require(value in allowed, f"unknown {key} {value!r}; expected one of {', '.join(allowed)}")
-        require(
-            self.reach_distance != "bfs" or self.reach_form == "reward",
-            "reach_distance=bfs has no gradient in the subgoal: it needs reach_form=reward",
-        )
         require(self.num_workers >= 0, f"num_workers must be ≥ 0, got {self.num_workers}")
         require(
             self.adj_init_frames >= 0 and self.adj_retrain_frames >= 0, "adjacency frame counts must be ≥ 0"
@@ -342,6 +339,7 @@ def make_reachability(cfg: Config, demo) -> ReachabilityTerm | None:
         cell_table=cell_distance_table() if bfs else None,
         grid_shape=MAZE_SHAPE,
         unreachable=wall_grid().reshape(-1) if bfs and cfg.reach_walls_unreachable else None,
+        interpolate=bfs and cfg.reach_form == "actor",
     )
 
 

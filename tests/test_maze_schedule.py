@@ -106,7 +106,6 @@ def test_time_outs_end_the_managers_td_target_only_when_asked():
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        (["reach_distance=bfs"], "needs reach_form=reward"),
         (["reach_demo=nearest"], "unknown reach_demo 'nearest'"),
         (["reach_form=critic"], "unknown reach_form 'critic'"),
         (["ctrl_layout=row"], "unknown ctrl_layout 'row'"),

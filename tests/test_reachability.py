@@ -256,3 +256,26 @@ def test_a_subgoal_in_a_wall_is_farther_than_any_reachable_cell():
     assert strict.unreachable_distance == farthest + 1
     bfs = float(bfs_distances(MAZE_GOAL)[4, 2])
     torch.testing.assert_close(strict(here, target), torch.tensor([farthest, bfs - 1, farthest]))
+
+
+def test_interpolated_table_equals_the_table_at_cells_and_pulls_the_subgoal_along_the_maze():
+    """Read bilinearly, the exact distance field agrees with the cell lookup at cell centres, lies between its
+    corners elsewhere, and its gradient moves a subgoal towards the demo by BFS, not through the wall."""
+    table = cell_distance_table()
+    kw = dict(m=1.0, k=10.0, distance="table", cell_table=table, grid_shape=MAZE_SHAPE)
+    demo = torch.tensor([[11.0, 1.0], [11.0, 2.0], [11.0, 3.0]])
+    cellwise = ReachabilityTerm(demo, **kw)
+    smooth = ReachabilityTerm(demo, interpolate=True, **kw)
+    assert smooth.differentiable and not cellwise.differentiable
+    here = torch.zeros(4, 2)
+    centres = torch.tensor([[11.0, 9.0], [7.0, 4.0], [2.0, 2.0], [10.0, 14.0]])
+    torch.testing.assert_close(smooth(here, centres), cellwise(here, centres))
+    between = torch.tensor([[11.0, 8.5]], requires_grad=True)  # between (11, 8) and (11, 9): 5 and 6 steps
+    h = smooth(torch.zeros(1, 2), between)
+    torch.testing.assert_close(h, torch.tensor([5.5 - 1]))
+    h.sum().backward()
+    assert between.grad[0, 1] > 0  # descent moves it left, towards the demo
+    # in the left corridor above the bottom wall, S is 3 rows away in a straight line but 40-odd steps by the maze:
+    # the field there is large, so the pull is not "down through the wall"
+    above = torch.tensor([[8.0, 1.0]])
+    assert float(smooth(torch.zeros(1, 2), above)) > 20

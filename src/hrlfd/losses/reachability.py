@@ -17,7 +17,9 @@ with ĝ the subgoal in goal space. What this module leaves open is read three wa
   :math:`\tilde d_{st}(a, b) = (k/\varepsilon_k)\lVert\psi(a) - \psi(b)\rVert` (HRAC), or ``table``, an exact
   distance between grid cells (BFS on the Maze, :func:`hrlfd.envs.maze.cell_distance_table`). A subgoal in a
   cell the controller can never reach (``unreachable``, the Maze's walls) has no finite hitting time: it counts as
-  ``unreachable_distance`` steps from every demo state, farther than any reachable cell;
+  ``unreachable_distance`` steps from every demo state, farther than any reachable cell. With ``interpolate`` the
+  per-sample distance field min_j d(·, s^D_j) over the grid cells is read bilinearly at ĝ, so it has a gradient
+  in the subgoal and can act on the actor's proposal (ours: the paper gives no differentiable exact d_st);
 * where it acts (in :class:`hrlfd.losses.ManagerLoss`): on the actor's proposal (differentiable through ψ) or
   subtracted from the stored transition's reward r^h, so the critic carries it to earlier decisions.
 
@@ -46,7 +48,8 @@ class ReachabilityTerm(nn.Module):
         distance: ``psi`` | ``table``; cell_table: for ``table``, the (H·W, H·W) distance between grid cells
             (row-major), goal-space points being rounded and clamped to the (H, W) grid ``grid_shape``;
             unreachable: for ``table``, an (H·W,) bool mask of the cells no subgoal can reach; they count as
-            ``unreachable_distance`` steps (default: 1 + the largest finite distance of the table).
+            ``unreachable_distance`` steps (default: 1 + the largest finite distance of the table); interpolate:
+            for ``table``, read the distance field bilinearly at the subgoal (differentiable) instead of at its cell.
     """
 
     def __init__(
@@ -63,6 +66,7 @@ class ReachabilityTerm(nn.Module):
         grid_shape: tuple[int, int] | None = None,
         unreachable: torch.Tensor | None = None,
         unreachable_distance: float | None = None,
+        interpolate: bool = False,
     ) -> None:
         super().__init__()
         if demo_set not in DEMO_SETS:
@@ -88,11 +92,28 @@ class ReachabilityTerm(nn.Module):
         if unreachable is not None and unreachable_distance is None:
             unreachable_distance = float(cell_table[~unreachable][:, ~unreachable].max()) + 1.0
         self.unreachable_distance = unreachable_distance
+        self.interpolate = bool(interpolate) and distance == "table"
 
     @property
     def differentiable(self) -> bool:
-        """True when the hinge has a gradient in the subgoal (ψ distances); table distances are step functions."""
-        return self.distance == "psi"
+        """True when the hinge has a gradient in the subgoal: ψ distances, or an interpolated table (a table read
+        at the subgoal's cell is a step function)."""
+        return self.distance == "psi" or self.interpolate
+
+    def _field_at(self, field: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """Bilinear reading of per-sample grid fields (N, H·W) at continuous points (N, 2); cells sit at integer
+        (row, col)."""
+        h, w = self.grid_shape
+        r = points[:, 0].clamp(0, h - 1)
+        c = points[:, 1].clamp(0, w - 1)
+        r0 = r.detach().floor().clamp(0, h - 2)
+        c0 = c.detach().floor().clamp(0, w - 2)
+        fr, fc = (r - r0).unsqueeze(-1), (c - c0).unsqueeze(-1)
+        base = (r0 * w + c0).long().unsqueeze(-1)
+        corners = field.gather(-1, torch.cat([base, base + 1, base + w, base + w + 1], -1))  # (N, 4)
+        top = corners[:, :1] * (1 - fc) + corners[:, 1:2] * fc
+        bottom = corners[:, 2:3] * (1 - fc) + corners[:, 3:4] * fc
+        return (top * (1 - fr) + bottom * fr).squeeze(-1)
 
     def _cells(self, points: torch.Tensor) -> torch.Tensor:
         h, w = self.grid_shape
@@ -143,13 +164,23 @@ class ReachabilityTerm(nn.Module):
         """Per-sample H for goal-space positions ``here`` = φ(s) and subgoals ``target`` = ĝ, both (N, d);
         ``t``: (N,) or (N, 1) segment start times (``time`` only); ``psi_target`` = ψ(ĝ) if already computed.
         Differentiable in ``target`` for ``psi``."""
-        d = self.distances(target, psi, psi_target)
         here_dist = None
         if self.demo_set == "ahead":
             with torch.no_grad():
                 here_dist = self.distances(here, psi)
         mask = self.demo_mask(here_dist, t, len(target))
-        nearest = torch.where(mask, d, torch.full_like(d, float("inf"))).amin(-1)
+        if self.interpolate:  # the field min_{j∈𝒯} d(x, s^D_j) over all cells x, read at ĝ
+            to_demo = self.cell_table[:, self._cells(self.demo_goals)]  # (H·W, T)
+            if self.unreachable is not None:
+                to_demo = torch.where(
+                    self.unreachable[:, None], torch.full_like(to_demo, self.unreachable_distance), to_demo
+                )
+            inf = torch.full((), float("inf"), device=to_demo.device)
+            field = torch.where(mask[:, None, :], to_demo[None], inf).amin(-1)  # (N, H·W)
+            nearest = self._field_at(field, target)
+        else:
+            d = self.distances(target, psi, psi_target)
+            nearest = torch.where(mask, d, torch.full_like(d, float("inf"))).amin(-1)
         return torch.relu(nearest / self.m - 1.0)
 
 
