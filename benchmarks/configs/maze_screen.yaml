@@ -20,3 +20,6 @@ rbrs_today: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=all, reach_di
 ra_ahead_m10: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_distance=psi, m=10]
 # the recipe's defaults (the README's first command)
 default: []
+# exact BFS distances read bilinearly at ĝ, on the actor's proposal (ours), m = 1 and 3
+ab_m1: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=actor, reach_distance=bfs]
+ab_m3: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=3, reach_form=actor, reach_distance=bfs]
