@@ -245,6 +245,7 @@ def bad_overrides(draw) -> list[str]:
                 "at_least_one",
                 "unit",
                 "enum",
+                "count",
                 "device",
                 "demo",
                 "warmup",
@@ -281,10 +282,12 @@ def bad_overrides(draw) -> list[str]:
         name = draw(st.sampled_from(["man_gamma", "ctrl_gamma", "man_tau", "ctrl_gae_lambda"]))
         bad = f"{name}={draw(st.one_of(negative, st.floats(1.0001, 1e6)))}"
     elif kind == "enum":
-        name = draw(st.sampled_from(["algo", "logger"]))
-        bad = (
-            f"{name}={draw(word.filter(lambda s: s not in ('hrl0', 'hrac', 'rbrs', 'wandb', 'csv', 'none')))}"
-        )
+        name = draw(st.sampled_from(["algo", "logger", *maze_choices()]))
+        allowed = {"hrl0", "hrac", "rbrs", "wandb", "csv", "none"}.union(*maze_choices().values())
+        bad = f"{name}={draw(word.filter(lambda s: s not in allowed))}"
+    elif kind == "count":
+        name = draw(st.sampled_from(["reach_window", "ctrl_nstep", "eval_every_episodes"]))
+        bad = f"{name}={draw(st.integers(max_value=-1))}"
     elif kind == "device":
         bad = f"device={draw(bad_device)}"
     elif kind == "demo":
@@ -298,6 +301,13 @@ def bad_overrides(draw) -> list[str]:
     else:
         bad = f"checkpoint_every={draw(st.integers(max_value=-1))}"
     return bad.split(" ")
+
+
+def maze_choices() -> dict[str, tuple[str, ...]]:
+    """The Maze recipe's string-valued switches and their allowed values."""
+    import hrlfd.recipes.maze as maze
+
+    return maze._CHOICES
 
 
 def test_fuzz_impossible_configs(monkeypatch):
