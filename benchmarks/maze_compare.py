@@ -455,7 +455,7 @@ def plot_by_config(dirs_by_config: Mapping[str, Mapping[int, Path]], out: Path) 
     the curves are drawn from views ``<out>/plot_view/s<seed>/<name>/metrics.csv`` (links to the runs'), pooling
     the seeds of each name; the per-run figures come from the run directories themselves.
     """
-    from hrlfd.plots import plot_heatmaps, plot_paths, plot_runs
+    from hrlfd.plots import plot_run_figures, plot_runs
 
     view = out / "plot_view"
     if view.exists():
@@ -471,17 +471,7 @@ def plot_by_config(dirs_by_config: Mapping[str, Mapping[int, Path]], out: Path) 
                 shutil.copyfile(d / "metrics.csv", v / "metrics.csv")
             views.append(v)
             runs.append(d)
-    written = plot_runs(views, out, threshold=THRESHOLD)
-    for d in runs:
-        for fn, prefix in ((plot_heatmaps, "heatmaps"), (plot_paths, "paths")):
-            try:
-                p = fn(d, out / f"{prefix}_{d.name}.png")
-            except (ValueError, KeyError, RuntimeError) as e:
-                warnings.warn(f"skipped {prefix} of {d}: {e}", stacklevel=2)
-                continue
-            if p is not None:
-                written.append(p)
-    return written
+    return plot_runs(views, out, threshold=THRESHOLD) + plot_run_figures(runs, out)
 
 
 # --------------------------------------------------------------------------------------------------------- main

@@ -15,6 +15,8 @@ from hrlfd.config import parse_config
 from hrlfd.errors import HrlfdError
 
 TINY = [*TINY_MAZE, "logger=none", "algo=hrac", "demo=null"]
+#: rbrs with the reward-form, exact-distance reading over the demo states ahead of the agent
+REWARD_READING = ["algo=rbrs", "demo=maze_q4", "reach_form=reward", "reach_distance=bfs", "reach_demo=ahead"]
 
 
 def _state(run_dir: Path) -> dict:
@@ -121,14 +123,7 @@ def test_bad_readings_are_one_line_errors(overrides, message):
 
 def test_bfs_reward_reading_trains(tmp_path):
     run_dir = tmp_path / "run"
-    extra = [
-        "algo=rbrs",
-        "demo=maze_q4",
-        "reach_form=reward",
-        "reach_distance=bfs",
-        "reach_demo=ahead",
-        "m=3",
-    ]
+    extra = [*REWARD_READING, "m=3"]
     argv = [*TINY_MAZE, "logger=csv", *extra, f"run_dir={run_dir}"]
     assert main(["train", "maze", *argv]) == 0
     with open(run_dir / "metrics.csv", newline="") as f:
@@ -142,11 +137,7 @@ def test_the_episode_layout_resumes_as_if_never_stopped(tmp_path, capsys, monkey
     stopped in the main phase by a signal and resumed, the run's rows equal an uninterrupted run's."""
     extra = [
         *TINY,
-        "algo=rbrs",
-        "demo=maze_q4",
-        "reach_form=reward",
-        "reach_distance=bfs",
-        "reach_demo=ahead",
+        *REWARD_READING,
         "m=2",
         "max_steps=20",
         "ctrl_layout=episode",

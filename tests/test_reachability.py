@@ -3,6 +3,7 @@
 import pytest
 import torch
 from tensordict import TensorDict
+from test_losses import _ConstQ
 from torch import nn
 
 from hrlfd.data.demo import load_demo, maze_reach_points, maze_reached_goal
@@ -129,16 +130,6 @@ def test_incomplete_demo_gets_the_goal_appended():
     assert "appended" in summarize_demo(q4) and "appended" not in summarize_demo(q5)
 
 
-class _ConstQ(nn.Module):
-    def __init__(self, value):
-        super().__init__()
-        self.value = value
-        self.w = nn.Parameter(torch.zeros(1))
-
-    def forward(self, *xs):
-        return torch.full((*xs[0].shape[:-1], 1), self.value) + 0 * self.w
-
-
 def _manager(form, term, eta_adj=0.0, critics=None):
     actor = ScaledSquash(mlp(2, 2, 16), torch.zeros(2), torch.tensor([13.0, 17.0]), "sigmoid")
     return ManagerLoss(
@@ -172,15 +163,14 @@ def _batch():
     )
 
 
-def test_reward_form_shapes_the_critic_target_with_the_stored_subgoal():
-    term = ReachabilityTerm(
-        torch.tensor([[11.0, 1.0]]),
-        m=4.0,
-        k=10.0,
-        distance="table",
-        cell_table=cell_distance_table(),
-        grid_shape=MAZE_SHAPE,
+def _table_term(demo, **kw):
+    return ReachabilityTerm(
+        demo, k=10.0, distance="table", cell_table=cell_distance_table(), grid_shape=MAZE_SHAPE, **kw
     )
+
+
+def test_reward_form_shapes_the_critic_target_with_the_stored_subgoal():
+    term = _table_term(torch.tensor([[11.0, 1.0]]), m=4.0)
     loss = _manager("reward", term, critics=[_ConstQ(2.0), _ConstQ(3.0)])
     td = _batch()
     captured = {}
@@ -203,14 +193,7 @@ def test_reward_form_shapes_the_critic_target_with_the_stored_subgoal():
 
 
 def test_actor_form_needs_a_differentiable_distance():
-    term = ReachabilityTerm(
-        torch.tensor([[11.0, 1.0]]),
-        m=4.0,
-        k=10.0,
-        distance="table",
-        cell_table=cell_distance_table(),
-        grid_shape=MAZE_SHAPE,
-    )
+    term = _table_term(torch.tensor([[11.0, 1.0]]), m=4.0)
     with pytest.raises(ValueError, match="reach_form='reward'"):
         _manager("actor", term)
 

@@ -6,18 +6,12 @@ hrac: [algo=hrac, demo=null]
 reach_actor_ahead_psi_m3: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=3, reach_form=actor, reach_distance=psi]
 # the same demo states in ψ-space (m = 5), subtracted from r^h
 rp_ahead_m5: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=5, reach_form=reward, reach_distance=psi]
-# by exact BFS distance (a wall as far as the free cells next to it), subtracted from r^h: m = 3, m = 1, and m = 1
-# with η₁ = 2 (r^h is ±1 per segment; with η₁ = 20 the penalty averaged ≈ 17 per stored transition)
+# by exact BFS distance (a wall as far as the free cells next to it), subtracted from r^h: m = 3 and m = 1
 rb_m3: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=3, reach_form=reward, reach_distance=bfs]
 rb_m1: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs]
-rb_m1_eta2: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, eta_reachability=2]
 # walls unreachable (farther than any free cell), η₁ = 2 and 0.5
 rw_m1_eta2: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, reach_walls_unreachable=true, eta_reachability=2]
 rw_m1_eta05: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=reward, reach_distance=bfs, reach_walls_unreachable=true, eta_reachability=0.5]
-# the reading before this screen (nearest of all demo states in ψ-space, m = k, on the actor; σ_g = 2, no goal
-# appended), and that reading with the demo states ahead of the agent only
-rbrs_today: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=all, reach_distance=psi, demo_append_goal=false, sim_sigma_g=2.0, m=10]
-ra_ahead_m10: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_distance=psi, m=10]
 # the recipe's defaults (the README's first command)
 default: []
 # exact BFS distances read bilinearly at ĝ, on the actor's proposal (ours), m = 1 and 3

@@ -538,10 +538,20 @@ def plot_runs(
         written.append(
             plot_learning_curves(run_dirs, out_dir / f"{metric}.png", metric=metric, by=by, log_y=log_y)
         )
-    for d, name in zip(run_dirs, _unique_names(run_dirs)):
+    written += plot_run_figures(run_dirs, out_dir, _unique_names(run_dirs))
+    return written
+
+
+def plot_run_figures(
+    run_dirs: Sequence[Path], out_dir: Path, names: Sequence[str] | None = None
+) -> list[Path]:
+    """Each run's visitation heatmaps and evaluation paths (``heatmaps_<name>.png``, ``paths_<name>.png``); a run
+    that lacks what a figure needs is skipped with a warning."""
+    written: list[Path] = []
+    for d, name in zip(run_dirs, names or [Path(d).name for d in run_dirs]):
         for fn, prefix in ((plot_heatmaps, "heatmaps"), (plot_paths, "paths")):
             try:
-                p = fn(d, out_dir / f"{prefix}_{name}.png")
+                p = fn(d, Path(out_dir) / f"{prefix}_{name}.png")
             except (ValueError, KeyError, RuntimeError) as e:
                 warnings.warn(f"skipped {prefix} of {d}: {e}", stacklevel=2)
                 continue
