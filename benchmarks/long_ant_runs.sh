@@ -29,11 +29,16 @@ for entry in "${runs[@]}"; do
   dir=runs/$name
   if [ -f "$dir/config.yaml" ]; then
     echo "$(date -Is) resume $dir"
-    "${hrlfd[@]}" train --resume "$dir" || { echo "$(date -Is) $dir stopped with $?"; exit 1; }
+    "${hrlfd[@]}" train --resume "$dir"
   else
     echo "$(date -Is) start $dir: $args"
     # shellcheck disable=SC2086
-    "${hrlfd[@]}" train $args run_dir="$dir" || { echo "$(date -Is) $dir stopped with $?"; exit 1; }
+    "${hrlfd[@]}" train $args run_dir="$dir"
+  fi
+  rc=$?
+  if [ "$rc" -ne 0 ]; then
+    echo "$(date -Is) $dir stopped with exit code $rc"
+    exit "$rc"
   fi
 done
 echo "$(date -Is) all long runs done"
