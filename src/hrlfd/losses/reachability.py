@@ -93,6 +93,13 @@ class ReachabilityTerm(nn.Module):
             unreachable_distance = float(cell_table[~unreachable][:, ~unreachable].max()) + 1.0
         self.unreachable_distance = unreachable_distance
         self.interpolate = bool(interpolate) and distance == "table"
+        to_demo = None
+        if self.interpolate:  # d(x, s^D_j) for every grid cell x and demo state: fixed, so computed once
+            to_demo = self.cell_table[:, self._cells(self.demo_goals)]
+            if unreachable is not None:
+                far = torch.full_like(to_demo, unreachable_distance)
+                to_demo = torch.where(unreachable[:, None], far, to_demo)
+        self.register_buffer("cell_to_demo", to_demo)
 
     @property
     def differentiable(self) -> bool:
@@ -170,11 +177,7 @@ class ReachabilityTerm(nn.Module):
                 here_dist = self.distances(here, psi)
         mask = self.demo_mask(here_dist, t, len(target))
         if self.interpolate:  # the field min_{j∈𝒯} d(x, s^D_j) over all cells x, read at ĝ
-            to_demo = self.cell_table[:, self._cells(self.demo_goals)]  # (H·W, T)
-            if self.unreachable is not None:
-                to_demo = torch.where(
-                    self.unreachable[:, None], torch.full_like(to_demo, self.unreachable_distance), to_demo
-                )
+            to_demo = self.cell_to_demo  # (H·W, T)
             inf = torch.full((), float("inf"), device=to_demo.device)
             field = torch.where(mask[:, None, :], to_demo[None], inf).amin(-1)  # (N, H·W)
             nearest = self._field_at(field, target)
