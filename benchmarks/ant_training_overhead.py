@@ -32,10 +32,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import torch
-from hrlfd.recipes import ant_common, ant_maze
 
 from hrlfd.config import parse_config
 from hrlfd.envs.ant_maze import AntMazeEnv
+from hrlfd.recipes import ant_common, ant_maze
 
 
 def timed_training(frames: int, num_envs: int, hidden: int, run_dir: Path):

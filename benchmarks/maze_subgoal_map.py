@@ -19,9 +19,8 @@ from tensordict import TensorDict
 
 
 def subgoal_map(run_dir: Path) -> dict:
-    from hrlfd.recipes.maze import load_agent
-
     from hrlfd.envs.maze import MAZE_SHAPE, bfs_distances, free_cells, wall_grid
+    from hrlfd.recipes.maze import load_agent
 
     cfg, agent = load_agent(run_dir)
     cells = free_cells().float()

@@ -15,9 +15,9 @@ import argparse
 import json
 from pathlib import Path
 
-import hrlfd.recipes.maze as maze
 import torch
 
+import hrlfd.recipes.maze as maze
 from hrlfd.envs.maze import MAZE_SHAPE, cell_distance_table, free_cells
 
 

@@ -17,12 +17,12 @@ import statistics
 import time
 
 import torch
-from hrlfd.recipes import ant_common
-from hrlfd.recipes.ant_maze import Config
 from tensordict import TensorDict
 from torch.nn import functional as F
 
 from hrlfd.config import parse_config
+from hrlfd.recipes import ant_common
+from hrlfd.recipes.ant_maze import Config
 
 
 def random_batch(n: int, obs_dim: int = 30, act_dim: int = 8) -> TensorDict:

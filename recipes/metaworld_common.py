@@ -53,10 +53,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hrlfd.recipes.ant_common import AntConfig, AntTask
-
 from hrlfd.config import require
 from hrlfd.envs.metaworld_env import ACTION_DIM, HAND_WORKSPACE, OBJECT_RANGE, OBS_DIM
+from hrlfd.recipes.ant_common import AntConfig, AntTask
 
 #: Meta-World's ``action_scale``: the largest mocap move per axis and step (metres).
 HAND_STEP = 0.01

@@ -52,10 +52,9 @@ def test_sampled_epochs_still_learn_the_labels():
 
 
 def test_adj_max_pairs_defaults_and_bad_value():
-    from hrlfd.recipes import ant_maze, drawer_open
-
     from hrlfd.config import parse_config
     from hrlfd.errors import HrlfdError
+    from hrlfd.recipes import ant_maze, drawer_open
 
     assert parse_config(ant_maze.Config, ["algo=hrac"]).adj_max_pairs is None  # HRAC: every pair
     assert parse_config(drawer_open.Config, ["algo=hrac"]).adj_max_pairs == 131_072

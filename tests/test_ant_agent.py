@@ -5,14 +5,14 @@ import csv
 import math
 from pathlib import Path
 
-import hrlfd.recipes.ant_common as ant_common
-import hrlfd.recipes.ant_gather as ant_gather
-import hrlfd.recipes.ant_maze as ant_maze
 import pytest
 import torch
 from tensordict import TensorDict
 from torch import nn
 
+import hrlfd.recipes.ant_common as ant_common
+import hrlfd.recipes.ant_gather as ant_gather
+import hrlfd.recipes.ant_maze as ant_maze
 from hrlfd.config import parse_config
 from hrlfd.data.ant_demos import demo_from_trajectory, hindsight_subgoals, register_ant_validators
 from hrlfd.data.demo import load_demo, save_demo

@@ -3,7 +3,6 @@
 import pytest
 import torch
 from conftest import TINY_MAZE
-from hrlfd.recipes import maze
 from tensordict.nn import TensorDictModule
 
 from hrlfd.cli import main
@@ -14,6 +13,7 @@ from hrlfd.data.maze_demos import _BfsPlanner
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_GOAL, MAZE_SHAPE, MAZE_START, bfs_distances, free_cells
 from hrlfd.errors import HrlfdError
 from hrlfd.evaluate import first_episode_mask, rollout_episodes
+from hrlfd.recipes import maze
 
 INFO = RolloutInfo(MAZE_ENV_ID, "absolute", has_success=True, source="scripted")
 

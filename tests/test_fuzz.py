@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
-from hrlfd.recipes.maze import Config
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hrlfd.cli import main
 from hrlfd.data.demo import _FILE_KEYS, load_demo
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, wall_grid
+from hrlfd.recipes.maze import Config
 
 SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
 GOOD = load_demo("maze_q4")

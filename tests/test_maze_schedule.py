@@ -4,12 +4,12 @@ the manager's TD target, the evaluation cadence in episodes; and the readings' c
 import csv
 from pathlib import Path
 
-import hrlfd.recipes.maze as maze
 import pytest
 import torch
 from conftest import TINY_MAZE
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+import hrlfd.recipes.maze as maze
 from hrlfd.cli import main
 from hrlfd.config import parse_config
 from hrlfd.errors import HrlfdError

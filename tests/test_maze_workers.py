@@ -3,10 +3,10 @@ exploration mode and the controller all reach every worker process."""
 
 import functools
 
-import hrlfd.recipes.maze as maze
 import torch
 from torch import nn
 
+import hrlfd.recipes.maze as maze
 from hrlfd.config import parse_config
 
 

@@ -6,12 +6,12 @@ import csv
 import math
 from pathlib import Path
 
-import hrlfd.recipes.door_open as door_open
-import hrlfd.recipes.drawer_open as drawer_open
 import pytest
 import torch
 from torchrl.envs import check_env_specs
 
+import hrlfd.recipes.door_open as door_open
+import hrlfd.recipes.drawer_open as drawer_open
 from hrlfd.config import parse_config
 from hrlfd.data.ant_demos import hindsight_subgoals
 from hrlfd.data.demo import DemoError, Demonstration, load_demo, save_demo, validate_demo
@@ -140,9 +140,8 @@ def test_agent_on_hand_xyz_sees_the_full_state_and_fits_the_workspace():
 
 def test_subgoals_enter_the_networks_divided_by_their_scale():
     """g/σ reaches the controller's actor and critics and the manager's critics (Meta-World); HRAC's Ant: raw g."""
-    from hrlfd.recipes import ant_maze
-
     from hrlfd.modules.networks import ScaledInput
+    from hrlfd.recipes import ant_maze
 
     cfg = parse_config(door_open.Config, ["hidden=16", "device=cpu", "algo=hrac"])
     agent = door_open.make_agent(cfg, torch.device("cpu"))
@@ -311,9 +310,10 @@ def test_standard_protocol_trains_psi_early_and_reaches_every_variation():
 
 
 def test_controller_critics_have_layer_norm_on_metaworld_only():
+    from torch import nn
+
     from hrlfd.recipes import ant_maze
     from hrlfd.recipes.ant_common import make_agent
-    from torch import nn
 
     def critic_norms(agent) -> int:
         return sum(isinstance(m, nn.LayerNorm) for c in agent.ctrl_critics for m in c.modules())

@@ -2,11 +2,11 @@
 actor in the middle of a run, and ψ's training each stop the run with one line naming the term (exit code 3),
 leaving a finite last good checkpoint."""
 
-import hrlfd.recipes.maze as maze
 import pytest
 import torch
 from conftest import TINY_MAZE
 
+import hrlfd.recipes.maze as maze
 from hrlfd import checkpoint as ckpt
 from hrlfd.cli import main
 

@@ -10,11 +10,11 @@ import sys
 import time
 from pathlib import Path
 
-import hrlfd.recipes.maze as maze
 import pytest
 import torch
 from conftest import TINY_MAZE
 
+import hrlfd.recipes.maze as maze
 from hrlfd import checkpoint as ckpt
 from hrlfd.cli import main
 

@@ -1,0 +1,82 @@
+"""The wheel is what a plain ``pip install`` gets: it must hold the top-level ``recipes/``, ``transforms/`` and
+``losses/`` as ``hrlfd.*`` packages and the shipped demos, and import from itself alone."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("wheel")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(out),
+            str(ROOT),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    (path,) = out.glob("hrlfd-*.whl")
+    warnings = [line for line in proc.stderr.splitlines() if "Warning" in line and "license" in line.lower()]
+    assert not warnings, warnings
+    return path
+
+
+def test_wheel_holds_the_top_level_packages_and_demos(wheel: Path) -> None:
+    names = set(zipfile.ZipFile(wheel).namelist())
+    expected = {
+        "hrlfd/cli.py",
+        "hrlfd/recipes/maze.py",
+        "hrlfd/recipes/ant_common.py",
+        "hrlfd/transforms/__init__.py",
+        "hrlfd/transforms/subgoal.py",
+        "hrlfd/losses/__init__.py",
+        "hrlfd/losses/reachability.py",
+        "hrlfd/losses/manager.py",
+        "hrlfd/data/demos/maze_q3.pt",
+        "hrlfd/data/demos/maze_q4.pt",
+        "hrlfd/data/demos/maze_q5.pt",
+    }
+    assert expected <= names, sorted(expected - names)
+    assert not any(n.startswith(("src/", "losses/", "transforms/", "recipes/", "tests/")) for n in names)
+    metadata = next(n for n in names if n.endswith(".dist-info/METADATA"))
+    text = zipfile.ZipFile(wheel).read(metadata).decode()
+    assert "License-Expression: MIT" in text
+
+
+def test_unpacked_wheel_imports_from_itself(wheel: Path, tmp_path: Path) -> None:
+    zipfile.ZipFile(wheel).extractall(tmp_path)
+    code = (
+        "import hrlfd.losses, hrlfd.transforms, hrlfd.recipes.maze\n"
+        "from hrlfd.data.demo import load_demo\n"
+        "demo = load_demo('maze_q4')\n"
+        "print(hrlfd.losses.__file__); print(hrlfd.transforms.__file__); print(hrlfd.recipes.maze.__file__)\n"
+        "print(len(demo.states))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    *files, rows = proc.stdout.split()
+    assert all(Path(f).is_relative_to(tmp_path) for f in files), files
+    assert int(rows) > 0
