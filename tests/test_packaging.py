@@ -80,3 +80,38 @@ def test_unpacked_wheel_imports_from_itself(wheel: Path, tmp_path: Path) -> None
     *files, rows = proc.stdout.split()
     assert all(Path(f).is_relative_to(tmp_path) for f in files), files
     assert int(rows) > 0
+
+
+def _fresh(code: str) -> list[str]:
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout.split()
+
+
+def test_import_hrlfd_registers_the_ant_ids_without_mujoco() -> None:
+    registered, mujoco = _fresh(
+        "import sys, gymnasium, hrlfd\n"
+        "print(all(i in gymnasium.registry for i in hrlfd.ANT_ENV_IDS), 'mujoco' in sys.modules)"
+    )
+    assert (registered, mujoco) == ("True", "False")
+
+
+def test_metaworld_shim_applies_on_import_of_the_env_module() -> None:
+    needed, applied = _fresh(
+        "from hrlfd.envs import metaworld_compat as c\n"
+        "needed = c.needed_patches()\n"
+        "import hrlfd.envs.metaworld_env\n"
+        "print(','.join(needed) or '-', ','.join(c.applied_patches()) or '-')"
+    )
+    assert needed != "-"  # the pinned metaworld 3.0.0 + mujoco 4 need the shim
+    assert applied == needed
+
+
+def test_public_surfaces_export_what_they_list() -> None:
+    import hrlfd.losses
+    import hrlfd.transforms
+
+    for module in (hrlfd.losses, hrlfd.transforms):
+        assert module.__all__
+        for name in module.__all__:
+            assert getattr(module, name).__module__.startswith(module.__name__)

@@ -15,6 +15,10 @@ object 2 ``[11:18]`` (zeros here), the previous frame's 18 values ``[18:36]`` an
 action (4,) in [-1, 1] = mocap dx, dy, dz (×1 cm) and gripper effort; a step is 5 × 2.5 ms of physics; episodes
 are truncated at 500 steps and never terminate unless ``terminate_on_success``.
 
+Importing this module applies :func:`hrlfd.envs.metaworld_compat.apply_metaworld_compat` (only the patches the
+installed metaworld and mujoco versions need; none outside the metaworld 3.0.x line), so a Meta-World env made
+by any route after the import runs on mujoco 4.
+
 Seeding: ``seed`` fixes both the 50 object/goal variations MT1 draws for the task (``MT1(env_name, seed)``) and
 the order in which a variation is picked at every reset, so two seeds are two held-out sets of variations and one
 seed replays the same episodes. ``env.set_seed(s)`` (→ ``reset(seed=s)``) re-seeds the pick order only.
@@ -35,6 +39,8 @@ from torchrl.envs import GymWrapper, default_info_dict_reader
 
 from hrlfd.envs.metaworld_compat import apply_metaworld_compat
 from hrlfd.errors import HrlfdError
+
+apply_metaworld_compat()
 
 #: Our task names → Meta-World v3 env names.
 METAWORLD_TASKS: dict[str, str] = {"door_open": "door-open-v3", "drawer_open": "drawer-open-v3"}
