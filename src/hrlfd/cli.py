@@ -8,6 +8,7 @@ loss, gradient or parameter exits with code 3; one stopped by SIGINT/SIGTERM (af
 from __future__ import annotations
 
 import argparse
+import csv
 import importlib
 import sys
 from pathlib import Path
@@ -114,11 +115,17 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from hrlfd.plots import plot_runs
+    from hrlfd.plots import plot_runs, read_metrics
 
     for d in args.run_dirs:
         if not (Path(d) / "metrics.csv").is_file():
             raise HrlfdError(f"'{d}' is not a run directory (no metrics.csv)")
+        try:
+            columns = read_metrics(d)
+        except (UnicodeDecodeError, csv.Error) as e:
+            raise HrlfdError(f"'{d}/metrics.csv' is not a readable CSV ({type(e).__name__})") from None
+        if "frames" not in columns:
+            raise HrlfdError(f"'{d}/metrics.csv' has no frames column")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     try:
@@ -127,6 +134,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
         )
     except ValueError as e:  # a --metric that no run logged
         raise HrlfdError(str(e)) from None
+    if not paths:
+        raise HrlfdError("nothing to plot: no run has an evaluation row yet")
     for path in paths:
         print(path)
     return 0

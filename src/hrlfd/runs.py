@@ -53,10 +53,17 @@ def save_config(run_dir: Path, cfg: Any) -> None:
 
 
 def load_config(run_dir: Path) -> dict:
+    """A run directory's saved config as a plain dict; a missing, unreadable or non-mapping file is one error."""
     path = Path(run_dir) / "config.yaml"
     if not path.is_file():
         raise HrlfdError(f"'{run_dir}' is not a run directory (no config.yaml)")
-    return OmegaConf.to_container(OmegaConf.load(path))
+    try:
+        cfg = OmegaConf.to_container(OmegaConf.load(path))
+    except Exception as e:  # YAML, encoding and OmegaConf errors alike: the file is not a config
+        raise HrlfdError(f"'{path}' is not a readable config ({type(e).__name__})") from None
+    if not isinstance(cfg, dict) or not all(isinstance(k, str) for k in cfg):
+        raise HrlfdError(f"'{path}' is not a config (expected a mapping of keys to values)")
+    return cfg
 
 
 def atomic_save(obj: Any, path: Path) -> int:
