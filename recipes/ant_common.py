@@ -39,7 +39,7 @@ from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.modules import AdditiveGaussianModule
 
-from hrlfd.checkpoint import checkpoint_path
+from hrlfd.checkpoint import STATE_FILE, checkpoint_path, load_state
 from hrlfd.config import apply_algo_preset, require, require_ranges, require_run_keys
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.envs.ant_batch import AntGatherBatchEnv, AntMazeBatchEnv
@@ -826,7 +826,7 @@ def load_agent(config_cls: type[AntConfig], run_dir: Path, device="cpu") -> tupl
     path = checkpoint_path(Path(run_dir))
     if path is None:
         raise HrlfdError(f"'{run_dir}' has no checkpoint")
-    state = torch.load(path / "state.pt", map_location=device, weights_only=False)
+    state = load_state(path / STATE_FILE, map_location=device)  # weights_only: refuses a pickle with code
     fields = {f.name for f in dataclasses.fields(config_cls)}
     saved = {**config_cls.SAVED_DEFAULTS, **state["config"]}
     cfg = config_cls(**{k: v for k, v in saved.items() if k in fields})

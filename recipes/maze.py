@@ -25,7 +25,7 @@ from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 
-from hrlfd.checkpoint import checkpoint_path
+from hrlfd.checkpoint import STATE_FILE, checkpoint_path, load_state
 from hrlfd.config import apply_algo_preset, require, require_ranges, require_run_keys
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.demo import maze_reach_points
@@ -753,7 +753,7 @@ def load_agent(run_dir: Path, device="cpu") -> tuple[Config, SimpleNamespace]:
     path = checkpoint_path(Path(run_dir))
     if path is None:
         raise HrlfdError(f"'{run_dir}' has no checkpoint")
-    state = torch.load(path / "state.pt", map_location=device, weights_only=False)
+    state = load_state(path / STATE_FILE, map_location=device)  # weights_only: refuses a pickle with code
     cfg = Config(
         **{k: v for k, v in state["config"].items() if k in {f.name for f in dataclasses.fields(Config)}}
     )

@@ -20,7 +20,9 @@ REWARD_READING = ["algo=rbrs", "demo=maze_q4", "reach_form=reward", "reach_dista
 
 
 def _state(run_dir: Path) -> dict:
-    return torch.load(run_dir / "checkpoint" / "state.pt", weights_only=False)
+    from hrlfd.checkpoint import load_state
+
+    return load_state(run_dir / "checkpoint" / "state.pt")  # weights_only=True
 
 
 def _adam_steps(opt_state: dict) -> int:

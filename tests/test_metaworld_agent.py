@@ -329,7 +329,7 @@ def test_controller_critics_have_layer_norm_on_metaworld_only():
 
 
 def test_a_run_saved_before_the_layer_norm_key_resumes_with_its_plain_critics(tmp_path):
-    from hrlfd.checkpoint import checkpoint_path
+    from hrlfd.checkpoint import checkpoint_path, load_state
     from hrlfd.cli import resume_training
 
     run_dir = tmp_path / "old"
@@ -342,7 +342,7 @@ def test_a_run_saved_before_the_layer_norm_key_resumes_with_its_plain_critics(tm
     lines = config_yaml.read_text().splitlines(keepends=True)
     config_yaml.write_text("".join(line for line in lines if not line.startswith("ctrl_critic_layer_norm")))
     state_file = checkpoint_path(run_dir) / "state.pt"
-    state = torch.load(state_file, weights_only=False)
+    state = load_state(state_file)  # weights_only=True
     del state["config"]["ctrl_critic_layer_norm"]
     torch.save(state, state_file)
     assert "ctrl_critic_layer_norm" not in load_config(run_dir)

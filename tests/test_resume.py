@@ -77,7 +77,7 @@ def test_a_finished_run_is_extended_with_frames(tmp_path, capsys, reference):
     assert [int(r["frames"]) for r in got[len(rows(reference)) :]] == [3200, 4000]
     assert all(math.isfinite(float(r["loss_manager_critic"])) for r in got[-2:])
     assert load_config(run_dir)["frames"] == 4000  # a later resume knows the new length
-    state = torch.load(run_dir / "checkpoint" / "state.pt", weights_only=False)
+    state = ckpt.load_state(run_dir / "checkpoint" / "state.pt")  # weights_only=True
     assert [at for at, _ in state["visits"]] == [int(r["frames"]) for r in got]  # heatmaps keyed by frame
     assert main(["train", "--resume", str(run_dir)]) == 0
     assert "run already finished at frame 4000" in capsys.readouterr().err

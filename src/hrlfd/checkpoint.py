@@ -10,33 +10,132 @@ write that dies at any moment leaves the previous checkpoint readable: :func:`lo
 What TorchRL's ``Collector.state_dict`` leaves out (its docstring says runtime env state is not serialisable in
 general) is added here for single-process collectors: the carrier TensorDict (the observation, subgoal, step
 counters and segment buffers about to be acted on) and the base env's ``runtime_state()``.
+
+Checkpoints cannot run code. ``state.pt`` holds tensors and plain Python values only (dict, list, tuple, str,
+int, float, bool, None, ``torch.Size``), so every load uses ``torch.load(..., weights_only=True)``: NumPy arrays
+and scalars (the NumPy RNG state, the envs' MuJoCo state) and TensorDicts (the carrier) are stored through
+:func:`to_plain` and rebuilt by :func:`from_plain`, and :func:`save_checkpoint` refuses to write anything else.
+A ``state.pt`` that would unpickle any other global (an older format, or a file made to run code: a shared run
+directory is untrusted input) is refused with one :class:`~hrlfd.errors.HrlfdError` line; so is a replay-buffer
+directory holding a file that TorchRL would unpickle (see :func:`_check_buffer_dir`).
 """
 
 from __future__ import annotations
 
 import os
+import pickle
 import random
+import re
 import shutil
 import time
 import warnings
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import ReplayBuffer
 
 from hrlfd.errors import HrlfdError
 
 CHECKPOINT = "checkpoint"
 STATE_FILE = "state.pt"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: tensors and plain Python values only, loaded with ``weights_only=True``
+
+
+# ---------------------------------------------------------------------------------------------- plain values
+_NDARRAY, _TENSORDICT = "__ndarray__", "__tensordict__"
+_PLAIN_LEAVES = (str, bytes, int, float, bool, type(None), torch.Size, torch.dtype, torch.device)
+
+
+def to_plain(obj: Any) -> Any:
+    """``obj`` with every NumPy array / scalar and TensorDict replaced by tensors and plain values (tagged dicts
+    that :func:`from_plain` turns back into the same dtype, shape and structure, bit for bit); dicts, lists and
+    tuples are walked, tensors and plain Python values kept as they are.
+
+    Raises ``TypeError`` for anything else (and for object arrays): it could only be stored by pickling code.
+    """
+    if isinstance(obj, np.ndarray | np.generic):
+        arr = np.asarray(obj)
+        if arr.dtype.hasobject or arr.dtype.fields is not None:
+            raise TypeError(f"a NumPy array of dtype {arr.dtype} cannot be stored in a checkpoint")
+        out = {_NDARRAY: arr.dtype.str, "shape": list(arr.shape), "scalar": isinstance(obj, np.generic)}
+        try:  # the array's own dtype as a tensor (every bool, int, uint, float and complex dtype)
+            out["data"] = torch.from_numpy(np.array(arr, copy=True, order="C"))
+        except (TypeError, ValueError):  # others (bytes, datetimes, another byte order, …): the raw bytes
+            out["bytes"] = torch.frombuffer(bytearray(arr.tobytes()), dtype=torch.uint8)
+        return out
+    if isinstance(obj, TensorDictBase):
+        data = {}
+        for key, value in obj.items():
+            if not isinstance(value, torch.Tensor | TensorDictBase):
+                raise TypeError(f"TensorDict entry {key!r} of type {type(value).__name__} cannot be stored")
+            data[key] = to_plain(value)
+        device = None if obj.device is None else str(obj.device)
+        return {_TENSORDICT: data, "batch_size": list(obj.batch_size), "device": device}
+    if isinstance(obj, torch.Tensor) or type(obj) in _PLAIN_LEAVES:
+        return obj
+    if type(obj) in (dict, OrderedDict, list, tuple):
+        if isinstance(obj, dict):
+            return type(obj)((k, to_plain(v)) for k, v in obj.items())
+        return type(obj)(to_plain(v) for v in obj)
+    raise TypeError(f"a {type(obj).__module__}.{type(obj).__qualname__} cannot be stored in a checkpoint")
+
+
+def from_plain(obj: Any) -> Any:
+    """Inverse of :func:`to_plain`."""
+    if type(obj) is dict:
+        if _NDARRAY in obj:
+            dtype = np.dtype(obj[_NDARRAY])
+            if "data" in obj:
+                arr = obj["data"].cpu().numpy().astype(dtype, copy=True)
+            else:
+                arr = np.frombuffer(obj["bytes"].cpu().numpy().tobytes(), dtype=dtype).copy()
+            arr = arr.reshape(obj["shape"])
+            return arr[()] if obj["scalar"] else arr
+        if _TENSORDICT in obj:
+            td = TensorDict({}, batch_size=obj["batch_size"], device=obj["device"])
+            for key, value in obj[_TENSORDICT].items():
+                td.set(key, from_plain(value))
+            return td
+        return {k: from_plain(v) for k, v in obj.items()}
+    if type(obj) is OrderedDict:
+        return OrderedDict((k, from_plain(v)) for k, v in obj.items())
+    if type(obj) in (list, tuple):
+        return type(obj)(from_plain(v) for v in obj)
+    return obj
+
+
+def _find_non_plain(obj: Any, where: str) -> str | None:
+    """Where in ``obj`` (and what) a value that ``weights_only=True`` would refuse sits, or None."""
+    if type(obj) in _PLAIN_LEAVES or type(obj) in (torch.Tensor, torch.nn.Parameter):
+        return None
+    if type(obj) in (dict, OrderedDict):
+        for k, v in obj.items():
+            if type(k) not in (str, int):
+                return f"{where}: key {k!r} of type {type(k).__name__}"
+            if (found := _find_non_plain(v, f"{where}[{k!r}]")) is not None:
+                return found
+        return None
+    if type(obj) in (list, tuple):
+        for i, v in enumerate(obj):
+            if (found := _find_non_plain(v, f"{where}[{i}]")) is not None:
+                return found
+        return None
+    return f"{where}: {type(obj).__module__}.{type(obj).__qualname__}"
 
 
 # ---------------------------------------------------------------------------------------------- RNG
 def rng_state() -> dict[str, Any]:
-    """The global RNG states a run draws from: torch (CPU and every CUDA device), NumPy, Python."""
-    state = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    """The global RNG states a run draws from: torch (CPU and every CUDA device), NumPy (its MT19937 key array
+    as a uint32 tensor, through :func:`to_plain`), Python (a tuple of ints)."""
+    state = {
+        "torch": torch.get_rng_state(),
+        "numpy": to_plain(np.random.get_state()),
+        "python": random.getstate(),
+    }
     if torch.cuda.is_available() and torch.cuda.is_initialized():
         state["cuda"] = torch.cuda.get_rng_state_all()
     return state
@@ -44,7 +143,7 @@ def rng_state() -> dict[str, Any]:
 
 def set_rng_state(state: dict[str, Any]) -> None:
     torch.set_rng_state(state["torch"])
-    np.random.set_state(state["numpy"])
+    np.random.set_state(from_plain(state["numpy"]))
     random.setstate(state["python"])
     if "cuda" in state and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["cuda"])
@@ -85,7 +184,7 @@ def collector_state(collector) -> dict[str, Any]:
     return {
         "exact": True,
         "collector": sd,
-        "carrier": collector._carrier.clone(),
+        "carrier": to_plain(collector._carrier.clone()),
         "env": env_runtime_state(collector.env),
     }
 
@@ -98,7 +197,7 @@ def load_collector_state(collector, state: dict[str, Any]) -> None:
     # load_state_dict starts fresh trajectories; the saved carrier continues the old ones instead.
     if "traj_pool" in sd:
         collector._traj_pool.load_state_dict(sd["traj_pool"])
-    carrier = state["carrier"]
+    carrier = from_plain(state["carrier"])
     if collector._carrier.device is not None:
         carrier = carrier.to(collector._carrier.device)
     collector._carrier.update(carrier)
@@ -120,8 +219,14 @@ def _tree_bytes(root: Path) -> int:
 def save_checkpoint(
     run_dir: Path, state: dict[str, Any], buffers: dict[str, ReplayBuffer] | None = None
 ) -> tuple[int, float]:
-    """Write ``state`` and the replay ``buffers`` atomically; returns (bytes on disk, seconds taken)."""
+    """Write ``state`` and the replay ``buffers`` atomically; returns (bytes on disk, seconds taken).
+
+    ``state`` must hold tensors and plain Python values only (see :func:`to_plain`): anything else raises
+    ``TypeError`` naming where it sits, before anything is written, as no load could read it back.
+    """
     t0 = time.perf_counter()
+    if (found := _find_non_plain(state, "state")) is not None:
+        raise TypeError(f"checkpoint state holds a value that is not a tensor or plain type at {found}")
     run_dir = Path(run_dir)
     tmp, final, old = (run_dir / f"{CHECKPOINT}{s}" for s in (".tmp", "", ".old"))
     shutil.rmtree(tmp, ignore_errors=True)
@@ -154,19 +259,107 @@ def checkpoint_path(run_dir: Path) -> Path | None:
     return None
 
 
+def _refused_global(e: pickle.UnpicklingError) -> str | None:
+    """The global a ``weights_only`` (or :class:`_NoGlobalsUnpickler`) load refused, named in its message."""
+    found = re.search(r"GLOBAL ([\w.]+)", str(e))
+    return found.group(1) if found else None
+
+
+def _refused(file: Path, what: str) -> HrlfdError:
+    return HrlfdError(
+        f"checkpoint '{file}' is not a plain-tensor checkpoint (refusing to unpickle {what}): only tensors "
+        f"and plain values are loaded, and checkpoints older than format {FORMAT_VERSION} are refused too"
+    )
+
+
+def load_state(file: Path, map_location="cpu") -> dict[str, Any]:
+    """The state dict in ``file`` (a checkpoint's ``state.pt``) as stored: tensors and plain values, read with
+    ``torch.load(..., weights_only=True)``. The one way every checkpoint is read (resume, ``hrlfd eval``,
+    ``hrlfd demo extract``, tests).
+
+    Raises :class:`~hrlfd.errors.HrlfdError` (one line) when the file would unpickle any other global (an older
+    format, or a pickle made to run code: nothing is executed), cannot be read (truncated, not a checkpoint)
+    or has another format version.
+    """
+    file = Path(file)
+    try:
+        with warnings.catch_warnings():  # a raw (non-zip) pickle: torch warns about its protocol first
+            warnings.filterwarnings("ignore", message="Detected pickle protocol")
+            state = torch.load(file, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as e:  # what weights_only=True raises, for a global it does not allow too
+        if (what := _refused_global(e)) is not None:
+            raise _refused(file, what) from None
+        raise HrlfdError(f"checkpoint '{file.parent}' cannot be read (UnpicklingError)") from None
+    except Exception as e:  # truncated, empty, not a torch file
+        raise HrlfdError(f"checkpoint '{file.parent}' cannot be read ({type(e).__name__})") from None
+    if not isinstance(state, dict) or state.get("format") != FORMAT_VERSION:
+        got = state.get("format") if isinstance(state, dict) else None
+        raise HrlfdError(
+            f"checkpoint '{file.parent}' has format {got!r}, expected {FORMAT_VERSION} "
+            "(written by another hrlfd version)"
+        )
+    return state
+
+
+class _NoGlobalsUnpickler(pickle.Unpickler):
+    """Unpickles plain containers and values only: every global (class, function) lookup is refused."""
+
+    def find_class(self, module: str, name: str):
+        raise pickle.UnpicklingError(f"GLOBAL {module}.{name}")
+
+
+def _check_buffer_dir(path: Path, name: str) -> None:
+    """Refuse a replay-buffer directory that TorchRL's ``ReplayBuffer.loads`` would unpickle code from.
+
+    ``loads`` reads JSON metadata (``buffer_metadata.json``, the writer's and storage's ``metadata.json``,
+    TensorDict's ``meta.json``) and raw ``*.memmap`` tensor data, which cannot run code; but it also calls
+    ``pickle.load`` on ``prefetch.pkl`` (always written; ours is ``{"version", "capacity", "queue": ()}``),
+    ``TensorDict.load_memmap`` unpickles ``other.pickle`` / ``pickle.pkl`` sidecars of non-tensor fields (its
+    ``allow_pickle`` default still loads them in tensordict 0.14), and ``torch.load`` reads ``transform.t`` and
+    some samplers' ``*.pt``. Ours never write those, so any file but JSON and memmap data is refused, and
+    ``prefetch.pkl`` must unpickle without a single global.
+    """
+    root = path / name
+    if not root.is_dir():
+        raise HrlfdError(f"checkpoint '{path}' cannot be read (no replay buffer {name}/)")
+    for file in sorted(root.rglob("*")):
+        if file.is_dir() or file.suffix in (".json", ".memmap"):
+            continue
+        rel = file.relative_to(path)
+        if file == root / "prefetch.pkl":
+            try:
+                with open(file, "rb") as f:
+                    _NoGlobalsUnpickler(f).load()
+            except pickle.UnpicklingError as e:
+                if (what := _refused_global(e)) is not None:
+                    raise _refused(file, what) from None
+                raise HrlfdError(f"checkpoint '{path}' cannot be read ({rel}: UnpicklingError)") from None
+            except Exception as e:
+                raise HrlfdError(f"checkpoint '{path}' cannot be read ({rel}: {type(e).__name__})") from None
+            continue
+        raise HrlfdError(
+            f"checkpoint '{path}' is not a plain-tensor checkpoint (refusing to unpickle {rel}): "
+            "a replay buffer holds only JSON metadata and memmap data"
+        )
+
+
 def load_checkpoint(
     run_dir: Path, buffers: dict[str, ReplayBuffer] | None = None, map_location="cpu"
 ) -> dict[str, Any] | None:
-    """Load the latest complete checkpoint of ``run_dir`` into ``buffers``; returns its state (None if none)."""
+    """Load the latest complete checkpoint of ``run_dir`` into ``buffers``; returns its state (None if none).
+
+    ``checkpoint.old/`` is used only when ``checkpoint/`` has no ``state.pt`` (a write that died between the
+    two renames). A ``checkpoint/`` that is refused (not plain: see :func:`load_state`, :func:`_check_buffer_dir`)
+    or unreadable raises and does not fall back: a run must not go on silently from an older state, and a
+    refused file is a run directory that should not be trusted at all.
+    """
     path = checkpoint_path(run_dir)
     if path is None:
         return None
-    try:
-        state = torch.load(path / STATE_FILE, map_location=map_location, weights_only=False)
-    except Exception as e:
-        raise HrlfdError(f"checkpoint '{path}' cannot be read ({type(e).__name__})") from None
-    if state.get("format") != FORMAT_VERSION:
-        raise HrlfdError(f"checkpoint '{path}' has format {state.get('format')!r}, expected {FORMAT_VERSION}")
+    state = load_state(path / STATE_FILE, map_location=map_location)
+    for name in buffers or {}:
+        if state["buffers"].get(name):
+            _check_buffer_dir(path, name)  # all of them before any is loaded
     for name, rb in (buffers or {}).items():
         if state["buffers"].get(name):
             rb.loads(path / name)

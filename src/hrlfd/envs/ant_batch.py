@@ -171,16 +171,24 @@ class _AntBatchEnv(EnvBase):
     def runtime_state(self) -> dict:
         """What a checkpoint needs to continue the N episodes exactly: the simulations' ``mjSTATE_INTEGRATION``
         rows (qpos, qvel, act, warm start, ctrl, time, …), the step counters, the generators and the task's own
-        state (:meth:`_task_state`). Plain NumPy / Python values (``hrlfd.checkpoint`` pickles them)."""
-        return {
-            "sim_state": np.array(self.sim.state, copy=True),
-            "t": self._t.copy(),
-            "rngs": [r.bit_generator.state for r in self._rngs],
-            **self._task_state(),
-        }
+        state (:meth:`_task_state`). Tensors and plain Python values (:func:`hrlfd.checkpoint.to_plain`), so a
+        checkpoint loads with ``weights_only=True``."""
+        from hrlfd.checkpoint import to_plain
+
+        return to_plain(
+            {
+                "sim_state": np.array(self.sim.state, copy=True),
+                "t": self._t.copy(),
+                "rngs": [r.bit_generator.state for r in self._rngs],
+                **self._task_state(),
+            }
+        )
 
     def load_runtime_state(self, state: dict) -> None:
         """Inverse of :meth:`runtime_state`; the derived fields (``xpos`` …) are recomputed by ``mj_forward``."""
+        from hrlfd.checkpoint import from_plain
+
+        state = from_plain(state)
         sim_state = np.asarray(state["sim_state"])
         if sim_state.shape != (self.num_envs, self.sim.nstate):
             raise ValueError(

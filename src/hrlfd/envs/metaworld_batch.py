@@ -210,17 +210,26 @@ class MetaWorldBatchEnv(EnvBase):
 
     # ---- checkpoints ----------------------------------------------------------------------------------------------
     def runtime_state(self) -> dict[str, Any]:
-        """Everything a resumed run needs to continue the in-flight episodes exactly (see the module doc)."""
-        return {
-            "task": self.task,
-            "seed": self.seed,
-            "num_envs": self.num_envs,
-            "obs": self._obs.copy(),
-            "envs": [gym_env_state(env) for env in self.envs],
-        }
+        """Everything a resumed run needs to continue the in-flight episodes exactly (see the module doc), as
+        tensors and plain Python values (:func:`hrlfd.checkpoint.to_plain`: a checkpoint loads with
+        ``weights_only=True``)."""
+        from hrlfd.checkpoint import to_plain
+
+        return to_plain(
+            {
+                "task": self.task,
+                "seed": self.seed,
+                "num_envs": self.num_envs,
+                "obs": self._obs.copy(),
+                "envs": [gym_env_state(env) for env in self.envs],
+            }
+        )
 
     def load_runtime_state(self, state: dict[str, Any]) -> None:
         """Restore :meth:`runtime_state` into an env built with the same task, seed and size."""
+        from hrlfd.checkpoint import from_plain
+
+        state = from_plain(state)
         got = (state["task"], state["seed"], state["num_envs"])
         if got != (self.task, self.seed, self.num_envs):
             raise ValueError(f"runtime state of {got} loaded into {(self.task, self.seed, self.num_envs)}")
