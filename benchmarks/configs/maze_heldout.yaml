@@ -1,0 +1,14 @@
+# The held-out table (seeds 5–14, 500k frames, quality-4 demo unless named): the reading picked on the tuning
+# seeds 0–4 (`maze_screen.yaml`, 300k frames: ab_m3 had the highest final-reward IQM) against HRAC and the
+# other variants. `python benchmarks/maze_compare.py --configs benchmarks/configs/maze_heldout.yaml --seeds 5-14
+# --frames 500000 --out runs/heldout`. Every entry spells its reading out, so the table does not depend on the
+# recipe's defaults of the day.
+hrac: [algo=hrac, demo=null]
+# the picked reading: exact BFS distances read bilinearly at ĝ (ours), the demo states ahead of the agent, m = 3
+rbrs_best: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs]
+rbrs_best_q3: [algo=rbrs, demo=maze_q3, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs]
+rbrs_best_q5: [algo=rbrs, demo=maze_q5, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs]
+hrl0: [algo=hrl0, demo=null]
+hrl_rs: [algo=hrl_rs, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs]
+# the reading before the screen (nearest of all demo states in ψ-space, m = 10, on the actor's proposal)
+rbrs_prev: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=all, m=10, reach_distance=psi]
