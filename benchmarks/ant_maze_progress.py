@@ -38,8 +38,8 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    import hrlfd.recipes.ant_maze as recipe
-    from hrlfd.recipes.ant_common import make_env
+    import hrlfd.recipes.hrl_continuous as recipe
+    from hrlfd.recipes.hrl_continuous import make_env
 
     cfg, agent = recipe.load_agent(args.run_dir)
     seed = cfg.seed + cfg.task.eval_seed_offset

@@ -2,13 +2,13 @@
 
 Three measurements, one process, the same agent:
 
-1. **training** — the real ``hrlfd.recipes.ant_maze`` trainer (TorchRL ``Collector`` over the batched
+1. **training** — the real ``hrlfd.recipes.hrl_continuous`` recipe on ``ant_maze`` (TorchRL ``Collector`` over the batched
    ``mujoco.batch`` env, the two-level policy, transforms, buffers, ψ graph, numerics guard) for ``--frames`` frames
    at HRAC's schedule: per 500-step episode 500 controller and 50 manager TD3 iterations, batch 128. The clock runs
    from the first collector batch to the last (no evaluation, no checkpoint in the window; both are off the
    schedule being measured: the one evaluation comes after the last batch, checkpoints are skipped), and counts
    the updates done in that window.
-2. **updates alone** — exactly that many controller and manager updates (``controller_update`` /
+2. **updates alone** — exactly that many controller and manager updates (``controller_td3_step`` /
    ``manager_update``, our loss modules and fused-Adam optimizers, off-policy correction included), on the buffers
    the training filled, with nothing else running.
 3. **physics alone** — the same number of env-steps of the raw ``mujoco.batch.Batch`` (N ants, frame skip 5, random
@@ -33,16 +33,17 @@ import mujoco
 import numpy as np
 import torch
 
-from hrlfd.config import parse_config
 from hrlfd.envs.ant_maze import AntMazeEnv
-from hrlfd.recipes import ant_common, ant_maze
+from hrlfd.recipes import hrl_continuous as recipe
+from hrlfd.registry import build_config
+from hrlfd.run.checkpointer import Checkpointer
 
 
 def timed_training(frames: int, num_envs: int, hidden: int, run_dir: Path):
     """Train; return (trainer, seconds, frames, controller updates, manager updates, seconds inside the update
     calls) of the timed window."""
-    cfg = parse_config(
-        ant_maze.Config,
+    cfg = build_config(
+        "ant_maze",
         [
             "algo=hrac",
             f"frames={frames}",
@@ -57,9 +58,9 @@ def timed_training(frames: int, num_envs: int, hidden: int, run_dir: Path):
         ],
     )
     box: dict = {"ctrl": 0, "man": 0, "in_loop": 0.0, "marks": []}
-    orig_ctrl, orig_man = ant_common.controller_update, ant_common.manager_update
-    orig_init, orig_boundary = ant_common.AntTrainer.__init__, ant_common.AntTrainer._boundary
-    orig_ckpt = ant_common.AntTrainer.checkpoint
+    orig_ctrl, orig_man = recipe.controller_td3_step, recipe.manager_update
+    orig_init, orig_boundary = recipe.HRLContinuousRecipe.__init__, recipe.HRLContinuousRecipe._boundary
+    orig_ckpt = Checkpointer.save
 
     def counted(name: str, fn):
         def wrapper(*a, **k):
@@ -79,23 +80,20 @@ def timed_training(frames: int, num_envs: int, hidden: int, run_dir: Path):
         box["marks"].append((time.perf_counter(), self.frames, box["ctrl"], box["man"], box["in_loop"]))
         return orig_boundary(self, collector)
 
-    ant_common.controller_update = counted("ctrl", orig_ctrl)
-    ant_common.manager_update = counted("man", orig_man)
-    ant_common.AntTrainer.__init__, ant_common.AntTrainer._boundary = init, boundary
+    recipe.controller_td3_step = counted("ctrl", orig_ctrl)
+    recipe.manager_update = counted("man", orig_man)
+    recipe.HRLContinuousRecipe.__init__, recipe.HRLContinuousRecipe._boundary = init, boundary
 
-    def no_checkpoint(self, collector):
-        self.checkpoint_info, self.checkpoint_frames = (
-            {"checkpoint_mb": 0.0, "checkpoint_s": 0.0},
-            self.frames,
-        )
+    def no_checkpoint(self, frames, state, buffers):
+        self.info, self.last_frames = {"checkpoint_mb": 0.0, "checkpoint_s": 0.0}, frames
 
-    ant_common.AntTrainer.checkpoint = no_checkpoint
+    Checkpointer.save = no_checkpoint
     try:
-        ant_maze.train(cfg)
+        recipe.train(cfg)
     finally:
-        ant_common.controller_update, ant_common.manager_update = orig_ctrl, orig_man
-        ant_common.AntTrainer.__init__, ant_common.AntTrainer._boundary = orig_init, orig_boundary
-        ant_common.AntTrainer.checkpoint = orig_ckpt
+        recipe.controller_td3_step, recipe.manager_update = orig_ctrl, orig_man
+        recipe.HRLContinuousRecipe.__init__, recipe.HRLContinuousRecipe._boundary = orig_init, orig_boundary
+        Checkpointer.save = orig_ckpt
     (t0, f0, c0, m0, u0), (t1, f1, c1, m1, u1) = box["marks"][0], box["marks"][-1]
     return box["trainer"], t1 - t0, f1 - f0, c1 - c0, m1 - m0, u1 - u0
 
@@ -105,9 +103,9 @@ def timed_updates(trainer, n_ctrl: int, n_man: int) -> float:
     cfg, losses, opts, rbs = trainer.cfg, trainer.losses, trainer.opts, trainer.rbs
     t = time.perf_counter()
     for _ in range(n_ctrl):
-        ant_common.controller_update(losses, opts, rbs["ll_buffer"].sample(), cfg.ctrl_tau, "bench")
+        recipe.controller_td3_step(losses, opts, rbs["ll_buffer"].sample(), cfg.ctrl_tau, "bench")
     for _ in range(n_man):
-        ant_common.manager_update(losses, opts, rbs["hl_buffer"].sample(), cfg, "bench")
+        recipe.manager_update(losses, opts, rbs["hl_buffer"].sample(), cfg, "bench")
     return time.perf_counter() - t
 
 

@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import time
 from pathlib import Path
 
 import torch
 
 from hrlfd.checkpoint import load_checkpoint
-from hrlfd.runs import load_config
+from hrlfd.registry import recipe_module
+from hrlfd.run.directory import load_config
 
 
 def fit(cfg, actor, buffer, layer_norm: bool, updates: int, seed: int) -> list[tuple[int, float]]:
@@ -32,7 +32,7 @@ def fit(cfg, actor, buffer, layer_norm: bool, updates: int, seed: int) -> list[t
 
     The critics, the loss and the optimiser are the recipe's own (``make_agent``, ``make_losses``,
     ``make_optimizers``) with ``ctrl_critic_layer_norm=layer_norm``; only the critic step is taken."""
-    from hrlfd.recipes.ant_common import make_agent, make_losses, make_optimizers
+    from hrlfd.agents.continuous import make_agent, make_losses, make_optimizers
 
     torch.manual_seed(seed)
     cfg = dataclasses.replace(cfg, ctrl_critic_layer_norm=layer_norm, eta_reachability=0.0, shaping=0.0)
@@ -59,9 +59,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    from hrlfd.recipes.ant_common import make_buffers
+    from hrlfd.agents.continuous import make_buffers
 
-    recipe = importlib.import_module(f"hrlfd.recipes.{load_config(args.run_dir)['recipe']}")
+    recipe = recipe_module(load_config(args.run_dir)["recipe"])
     cfg, agent = recipe.load_agent(args.run_dir)
     buffer = make_buffers(cfg, torch.device("cpu"))["ll_buffer"]
     load_checkpoint(args.run_dir, {"ll_buffer": buffer})

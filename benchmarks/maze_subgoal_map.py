@@ -20,13 +20,13 @@ from tensordict import TensorDict
 
 def subgoal_map(run_dir: Path) -> dict:
     from hrlfd.envs.maze import MAZE_SHAPE, bfs_distances, free_cells, wall_grid
-    from hrlfd.recipes.maze import load_agent
+    from hrlfd.recipes.hrl_discrete import load_agent
 
     cfg, agent = load_agent(run_dir)
     cells = free_cells().float()
     with torch.no_grad():
         g = agent.manager(TensorDict({"observation": cells}, [len(cells)]))["action"]
-        psi_dist = (agent.anet(cells) - agent.anet(g)).norm(dim=-1)
+        psi_dist = (agent.psi(cells) - agent.psi(g)).norm(dim=-1)
     target = g.round().long()
     target[:, 0].clamp_(0, MAZE_SHAPE[0] - 1)
     target[:, 1].clamp_(0, MAZE_SHAPE[1] - 1)

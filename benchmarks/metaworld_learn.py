@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib
 import math
 import signal
 import subprocess
@@ -56,11 +55,11 @@ def demo_file(out: Path, task: str, seed: int, args: argparse.Namespace) -> Path
 
 def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[str, object]:
     from hrlfd.cli import resume_training
-    from hrlfd.config import parse_config
     from hrlfd.data.demo import save_demo
     from hrlfd.data.metaworld_demos import make_demo, register_metaworld_validators
+    from hrlfd.registry import build_config, recipe_module
 
-    module = importlib.import_module(f"hrlfd.recipes.{task}")
+    module = recipe_module(task)
     run_dir = out / "runs" / run_name(task, seed, args)
     demo_path = demo_file(out, task, seed, args)
     if not demo_path.is_file():
@@ -86,7 +85,7 @@ def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[s
         ]
         if args.eval_every:
             overrides.append(f"eval_every={args.eval_every}")
-        module.train(parse_config(module.Config, overrides))
+        module.train(build_config(task, overrides))
     return result(out, task, seed, args, time.perf_counter() - t0)
 
 
@@ -105,10 +104,10 @@ def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: floa
     if best and best.get("eval_success_steps"):  # the successful episodes' mean, logged per evaluation
         best_steps = float(best["eval_success_steps"])
     elif best and float(best["eval_success"]) > 0:  # rows from before that column: eval_steps averages all
-        from hrlfd.config import parse_config  # episodes, failures at full length, so that mean is recovered
+        from hrlfd.registry import build_config
 
-        module = importlib.import_module(f"hrlfd.recipes.{task}")
-        horizon = parse_config(module.Config, [f"protocol={args.protocol}", f"demo={demo_path}"]).eval_steps
+        # episodes, failures at full length, so that mean is recovered
+        horizon = build_config(task, [f"protocol={args.protocol}", f"demo={demo_path}"]).eval_steps
         s = float(best["eval_success"])
         best_steps = (float(best["eval_steps"]) - (1 - s) * horizon) / s
     return {

@@ -23,7 +23,6 @@ largest manager reward. It asserts nothing: it measures.
 from __future__ import annotations
 
 import argparse
-import importlib
 from pathlib import Path
 
 import torch
@@ -33,7 +32,8 @@ from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from hrlfd.checkpoint import load_checkpoint
 from hrlfd.envs.metaworld_env import expert_hand_targets
 from hrlfd.evaluate import evaluate
-from hrlfd.runs import load_config
+from hrlfd.registry import recipe_module
+from hrlfd.run.directory import load_config
 
 
 def oracle_subgoal(task: str, observation: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
@@ -73,7 +73,8 @@ class PController(TensorDictModuleBase):
 def manager_critic(cfg, agent, run_dir: Path, state: dict):
     """The run's first manager critic with its weights from the checkpoint ``state`` (``load_agent`` restores the
     policies only)."""
-    from hrlfd.recipes.ant_common import load_task_demo, make_losses
+    from hrlfd.agents.continuous import make_losses
+    from hrlfd.recipes.hrl_continuous import load_task_demo
 
     demo = load_task_demo(cfg, run_dir / "demo.pt") if cfg.uses_demo else None
     losses = make_losses(cfg, agent, demo, "cpu")
@@ -113,9 +114,9 @@ def main() -> None:
     parser.add_argument("--block", type=int, default=4000, help="segments per row of --buffer")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    from hrlfd.recipes.ant_common import make_env
+    from hrlfd.recipes.hrl_continuous import make_env
 
-    recipe = importlib.import_module(f"hrlfd.recipes.{load_config(args.run_dir)['recipe']}")
+    recipe = recipe_module(load_config(args.run_dir)["recipe"])
     cfg, agent = recipe.load_agent(args.run_dir)
     task, seed, scale = cfg.task.name, cfg.seed + cfg.task.eval_seed_offset, agent.subgoal_scale
     oracle = OracleManager(task, scale)
@@ -134,7 +135,7 @@ def main() -> None:
 
     buffers = {}
     if args.buffer:
-        from hrlfd.recipes.ant_common import make_buffers
+        from hrlfd.agents.continuous import make_buffers
 
         buffers["hl_buffer"] = make_buffers(cfg, torch.device("cpu"))["hl_buffer"]
     critic = manager_critic(cfg, agent, args.run_dir, load_checkpoint(args.run_dir, buffers))

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-import hrlfd.recipes.maze as maze
+import hrlfd.recipes.hrl_discrete as maze
 from hrlfd.envs.maze import MAZE_SHAPE, cell_distance_table, free_cells
 
 
@@ -25,7 +25,7 @@ def compare(run_dir: Path, radii: list[float]) -> dict:
     cfg, agent = maze.load_agent(run_dir)
     cells = free_cells()
     with torch.no_grad():
-        z = agent.anet(cells.float())
+        z = agent.psi(cells.float())
     est = (cfg.k / cfg.epsilon) * torch.cdist(z, z)
     flat = cells[:, 0] * MAZE_SHAPE[1] + cells[:, 1]
     bfs = cell_distance_table()[flat][:, flat]

@@ -3,7 +3,7 @@
 Both sides use the same networks (copies of the Ant recipe's controller: actor 300-300 on (s̄, g), twin critics),
 the same Adam settings, batch (128 by default) and HRAC's TD3 update (target smoothing noise 0.2 clipped at 0.5,
 smooth-L1 critic loss, actor step every iteration, Polyak τ = 0.005 through one fused ``lerp``). Ours is
-``hrlfd.recipes.ant_common.controller_update`` (``ControllerTD3Loss`` on a TensorDict, with the numerics guard);
+``hrlfd.training.controller_td3_step`` (``ControllerTD3Loss`` on a TensorDict, with the numerics guard);
 the plain one is a function on tensors. Target: ours ≤ 1.3× plain (TorchRL's ``TD3Loss`` measured 1.6× here).
 
     python benchmarks/td3_update_speed.py [--batch 128] [--iters 300] [--reps 5]
@@ -20,9 +20,10 @@ import torch
 from tensordict import TensorDict
 from torch.nn import functional as F
 
-from hrlfd.config import parse_config
-from hrlfd.recipes import ant_common
-from hrlfd.recipes.ant_maze import Config
+from hrlfd.agents import continuous
+from hrlfd.agents.continuous import ContinuousConfig as Config
+from hrlfd.registry import build_config
+from hrlfd.training import controller_td3_step
 
 
 def random_batch(n: int, obs_dim: int = 30, act_dim: int = 8) -> TensorDict:
@@ -98,11 +99,11 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    cfg = parse_config(Config, ["algo=hrac", "logger=none", "device=cpu"])
-    agent = ant_common.make_agent(cfg, torch.device("cpu"))
-    losses = ant_common.make_losses(cfg, agent, None, torch.device("cpu"))
-    opts = ant_common.make_optimizers(cfg, losses)
-    plain_agent = ant_common.make_agent(cfg, torch.device("cpu"))
+    cfg = build_config("ant_maze", ["algo=hrac", "logger=none", "device=cpu"])
+    agent = continuous.make_agent(cfg, torch.device("cpu"))
+    losses = continuous.make_losses(cfg, agent, None, torch.device("cpu"))
+    opts = continuous.make_optimizers(cfg, losses)
+    plain_agent = continuous.make_agent(cfg, torch.device("cpu"))
     plain = PlainTD3(plain_agent.ctrl_actor, plain_agent.ctrl_critics, cfg)
     batch = random_batch(args.batch)
     # the plain side gets the same inputs as tensors
@@ -113,9 +114,7 @@ def main() -> None:
     ours_t, plain_t = [], []
     for _ in range(args.reps):  # interleaved, so a busy machine slows both alike
         ours_t.append(
-            _time(
-                lambda: ant_common.controller_update(losses, opts, batch, cfg.ctrl_tau, "bench"), args.iters
-            )
+            _time(lambda: controller_td3_step(losses, opts, batch, cfg.ctrl_tau, "bench"), args.iters)
         )
         plain_t.append(_time(lambda: plain.update(s, g, a, r, s2, g2, d), args.iters))
     ours, base = statistics.median(ours_t), statistics.median(plain_t)

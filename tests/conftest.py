@@ -39,3 +39,9 @@ def _demo_registry_left_as_found():
     yield
     ENV_VALIDATORS.clear()
     ENV_VALIDATORS.update(saved)
+
+
+def stop_of(recipe):
+    """The :class:`~hrlfd.run.signals.StopOnSignal` a training loop reads at its batch boundaries (a test sets
+    its ``requested`` to deliver a 'signal' at a chosen frame)."""
+    return recipe.checkpointer.stop if hasattr(recipe, "checkpointer") else recipe.stop

@@ -52,11 +52,10 @@ def test_sampled_epochs_still_learn_the_labels():
 
 
 def test_adj_max_pairs_defaults_and_bad_value():
-    from hrlfd.config import parse_config
     from hrlfd.errors import HrlfdError
-    from hrlfd.recipes import ant_maze, drawer_open
+    from hrlfd.registry import build_config
 
-    assert parse_config(ant_maze.Config, ["algo=hrac"]).adj_max_pairs is None  # HRAC: every pair
-    assert parse_config(drawer_open.Config, ["algo=hrac"]).adj_max_pairs == 131_072
+    assert build_config("ant_maze", ["algo=hrac"]).adj_max_pairs is None  # HRAC: every pair
+    assert build_config("drawer_open", ["algo=hrac"]).adj_max_pairs == 131_072
     with pytest.raises(HrlfdError, match="adj_max_pairs must be ≥ 1"):
-        parse_config(ant_maze.Config, ["algo=hrac", "adj_max_pairs=0"])
+        build_config("ant_maze", ["algo=hrac", "adj_max_pairs=0"])

@@ -7,13 +7,11 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import stop_of
 from tensordict import TensorDict
 from torch import nn
 
-import hrlfd.recipes.ant_common as ant_common
-import hrlfd.recipes.ant_gather as ant_gather
-import hrlfd.recipes.ant_maze as ant_maze
-from hrlfd.config import parse_config
+import hrlfd.recipes.hrl_continuous as continuous
 from hrlfd.data.ant_demos import demo_from_trajectory, hindsight_subgoals, register_ant_validators
 from hrlfd.data.demo import load_demo, save_demo
 from hrlfd.envs.ant_batch import AntGatherBatchEnv, AntMazeBatchEnv
@@ -26,7 +24,8 @@ from hrlfd.modules.correction import action_log_likelihood, off_policy_subgoal_c
 from hrlfd.modules.masking import MaskedObservation
 from hrlfd.modules.networks import ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
-from hrlfd.runs import load_config
+from hrlfd.registry import Entry, build_config
+from hrlfd.run.directory import load_config
 
 
 @pytest.fixture(autouse=True)
@@ -103,8 +102,8 @@ def test_bfloat16_correction_ranks_like_float32():
     """The recipe's 300-wide controller at init, 256 segments of actions it took towards a hidden subgoal (σ = 1
     noise): bf16 scores within 3 % of float32, the same pick for ≥ 99 % of segments, any other pick a near-tie."""
     torch.manual_seed(0)
-    cfg = parse_config(ant_maze.Config, ["algo=hrac", "device=cpu"])
-    ctrl = ant_common.make_agent(cfg, torch.device("cpu")).ctrl_actor
+    cfg = build_config("ant_maze", ["algo=hrac", "device=cpu"])
+    ctrl = continuous.make_agent(cfg, torch.device("cpu")).ctrl_actor
     b, k = 256, 10
     obs = torch.randn(b, k + 1, 30) * 2
     true_g = torch.rand(b, 2) * 20 - 10
@@ -238,8 +237,8 @@ def test_inner_dones_stop_bootstrapping_at_segment_ends():
 
 
 def test_controller_is_blind_to_x_y():
-    cfg = parse_config(ant_maze.Config, ["hidden=16", "device=cpu", "algo=hrac"])
-    agent = ant_maze.make_agent(cfg, torch.device("cpu"))
+    cfg = build_config("ant_maze", ["hidden=16", "device=cpu", "algo=hrac"])
+    agent = continuous.make_agent(cfg, torch.device("cpu"))
     s, g = torch.randn(6, 30), torch.randn(6, 2)
     moved = s.clone()
     moved[:, :2] += 100.0
@@ -368,14 +367,14 @@ def rows(run_dir: Path, drop=("wall_s",)) -> list[dict[str, str]]:
         return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
 
 
-def _cfg(module, run_dir: Path, *extra: str):
-    return parse_config(module.Config, [*TINY, f"run_dir={run_dir}", *extra])
+def _cfg(name: str, run_dir: Path, *extra: str):
+    return build_config(name, [*TINY, f"run_dir={run_dir}", *extra])
 
 
 @pytest.mark.parametrize("algo", ["hrl0", "hrac", "hrl_rs", "rbrs"])
 def test_ant_maze_smoke_every_variant(tmp_path, maze_demo, algo):
     demo = [f"demo={maze_demo}"] if algo in ("hrl_rs", "rbrs") else []
-    run_dir = ant_maze.train(_cfg(ant_maze, tmp_path / "run", f"algo={algo}", *demo))
+    run_dir = continuous.train(_cfg("ant_maze", tmp_path / "run", f"algo={algo}", *demo))
     got = rows(run_dir)
     assert [int(r["frames"]) for r in got] == [200, 400]
     for r in got:
@@ -390,7 +389,7 @@ def test_ant_maze_smoke_every_variant(tmp_path, maze_demo, algo):
     else:
         assert potential == [0.0, 0.0] and not (run_dir / "demo.pt").exists()
     assert (run_dir / "system.csv").is_file() and (run_dir / "curve.png").is_file()
-    res = ant_maze.evaluate_run(run_dir, episodes=2)
+    res = continuous.evaluate_run(run_dir, episodes=2)
     assert set(res) >= {"eval_reward", "eval_success"} and math.isfinite(res["eval_reward"])
 
 
@@ -398,7 +397,7 @@ def test_ant_gather_smoke_through_the_cli(tmp_path, capsys, monkeypatch):
     from hrlfd import cli
 
     for name in ("ant_maze", "ant_gather"):  # what the lead's RECIPES entry adds
-        monkeypatch.setitem(cli.RECIPES, name, f"hrlfd.recipes.{name}")
+        monkeypatch.setitem(cli.RECIPES, name, Entry("hrlfd.recipes.hrl_continuous", f"{name}.yaml"))
     run_dir = tmp_path / "run"
     assert cli.main(["train", "ant_gather", *TINY, f"run_dir={run_dir}", "algo=hrac"]) == 0
     assert capsys.readouterr().out.strip().splitlines()[-1] == f"run_dir: {run_dir}"
@@ -407,7 +406,7 @@ def test_ant_gather_smoke_through_the_cli(tmp_path, capsys, monkeypatch):
     assert all(math.isfinite(float(r[n])) for r in got for n in LOSSES)
     for col in ("eval_success", "eval_success_steps"):  # Gather's metric is the return
         assert all(math.isnan(float(r[col] or "nan")) for r in got), col
-    cfg, agent = ant_gather.load_agent(run_dir)
+    cfg, agent = continuous.load_agent(run_dir)
     assert cfg.inner_dones and cfg.man_rew_scale == 1.0 and agent.manager.in_keys == ["observation"]
     assert cli.main(["eval", str(run_dir), "--episodes", "2"]) == 0
     assert "eval_reward:" in capsys.readouterr().out
@@ -421,25 +420,25 @@ def test_ant_gather_smoke_through_the_cli(tmp_path, capsys, monkeypatch):
 def test_ant_maze_resume_equals_uninterrupted(tmp_path, monkeypatch, maze_demo):
     """Stopped at frame 300 (batches of 2 × 25 frames): mid-episode, mid-segment, between two evaluations."""
     extra = ["algo=rbrs", f"demo={maze_demo}", "rollout_len=25"]
-    reference = ant_maze.train(_cfg(ant_maze, tmp_path / "ref", *extra))
+    reference = continuous.train(_cfg("ant_maze", tmp_path / "ref", *extra))
     run_dir = tmp_path / "run"
-    original = ant_maze.AntTrainer._boundary
+    original = continuous.HRLContinuousRecipe._boundary
 
     def stop_at_300(self, collector):
-        if self.frames == 300 and self.stop_signal is None:
-            self.stop_signal = "SIGTERM"  # what the real handler sets
+        if self.frames == 300 and stop_of(self).requested is None:
+            stop_of(self).requested = "SIGTERM"  # what the real handler sets
         return original(self, collector)
 
     with monkeypatch.context() as m:
-        m.setattr(ant_maze.AntTrainer, "_boundary", stop_at_300)
+        m.setattr(continuous.HRLContinuousRecipe, "_boundary", stop_at_300)
         with pytest.raises(KeyboardInterrupt, match="at frame 300"):
-            ant_maze.train(_cfg(ant_maze, run_dir, *extra))
+            continuous.train(_cfg("ant_maze", run_dir, *extra))
     assert [int(r["frames"]) for r in rows(run_dir)] == [200]
     saved = load_config(run_dir)  # as ``hrlfd train --resume`` does
     saved["run_dir"] = str(run_dir)
-    assert ant_maze.train(parse_config(ant_maze.Config, saved), resume=True) == run_dir
+    assert continuous.train(build_config("ant_maze", saved), resume=True) == run_dir
     assert rows(run_dir) == rows(reference)  # no duplicate, no missing row, same losses
-    other = ant_maze.train(_cfg(ant_maze, tmp_path / "other", *extra, "seed=1"))
+    other = continuous.train(_cfg("ant_maze", tmp_path / "other", *extra, "seed=1"))
     assert rows(other) != rows(reference)  # the comparison can fail
 
 
@@ -450,11 +449,11 @@ def test_multiprocess_collection_ships_both_levels_weights(tmp_path):
 
     from tensordict.nn import TensorDictSequential
 
-    cfg = _cfg(ant_maze, tmp_path / "unused", "num_workers=2", "rollout_len=10", "algo=hrac")
-    agent = ant_common.make_agent(cfg, torch.device("cpu"))
+    cfg = _cfg("ant_maze", tmp_path / "unused", "num_workers=2", "rollout_len=10", "algo=hrac")
+    agent = continuous.make_agent(cfg, torch.device("cpu"))
     policy = TensorDictSequential(agent.gate, agent.controller)  # no action noise: outputs are exact
-    env_fn = functools.partial(ant_common.make_env, cfg, cfg.num_envs, cfg.seed)
-    collector = ant_common.make_collector(cfg, env_fn, policy, 400, torch.device("cpu"), cfg.seed)
+    env_fn = functools.partial(continuous.make_env, cfg, cfg.num_envs, cfg.seed)
+    collector = continuous.make_collector(cfg, env_fn, policy, 400, torch.device("cpu"), cfg.seed)
     try:
         it = iter(collector)
         first = next(it)
@@ -482,7 +481,9 @@ def test_multiprocess_collection_ships_both_levels_weights(tmp_path):
 
 
 def test_ant_maze_trains_with_two_collector_workers(tmp_path):
-    run_dir = ant_maze.train(_cfg(ant_maze, tmp_path / "run", "num_workers=2", "rollout_len=25", "algo=hrac"))
+    run_dir = continuous.train(
+        _cfg("ant_maze", tmp_path / "run", "num_workers=2", "rollout_len=25", "algo=hrac")
+    )
     got = rows(run_dir)
     assert [int(r["frames"]) for r in got] == [200, 400]
     assert all(math.isfinite(float(r[n])) for r in got for n in LOSSES)
@@ -494,17 +495,17 @@ def test_segment_end_miss_reads_the_closing_steps_only():
     reward = -torch.tensor([[[4.0], [2.0], [1.0], [6.0]], [[3.0], [5.0], [0.5], [8.0]]])
     replan = torch.tensor([[[False], [True], [False], [True]], [[False], [False], [False], [True]]])
     batch = TensorDict({"next": {"intrinsic_reward": reward, "replan": replan}}, batch_size=[2, 4])
-    assert ant_common.segment_end_miss(batch, scale=2.0).tolist() == [1.0, 3.0, 4.0]
+    assert continuous.segment_end_miss(batch, scale=2.0).tolist() == [1.0, 3.0, 4.0]
 
 
 def test_adjacency_rounds_follow_the_buffer_and_one_optional_early_round():
-    hrac = parse_config(ant_maze.Config, ["algo=hrac"])
-    due = ant_common.adjacency_round_due
+    hrac = build_config("ant_maze", ["algo=hrac"])
+    due = continuous.adjacency_round_due
     assert hrac.adj_first_frames == 0  # HRAC: the first round when the 50k-state buffer is full
     assert not due(hrac, 9_800, 10_000, 10_000) and due(hrac, 49_800, 50_000, 50_000)
-    early = parse_config(ant_maze.Config, ["algo=hrac", "adj_first_frames=10000"])
+    early = build_config("ant_maze", ["algo=hrac", "adj_first_frames=10000"])
     assert due(early, 9_800, 10_000, 10_000) and due(early, 9_999, 10_199, 10_199)
     assert not due(early, 10_000, 10_200, 200)  # once: the count restarts at the early round
     assert due(early, 59_800, 60_000, 50_000)
     with pytest.raises(HrlfdError, match="adj_first_frames"):
-        parse_config(ant_maze.Config, ["algo=hrac", "adj_first_frames=-1"])
+        build_config("ant_maze", ["algo=hrac", "adj_first_frames=-1"])

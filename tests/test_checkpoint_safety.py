@@ -10,18 +10,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import TINY_MAZE
+from conftest import TINY_MAZE, stop_of
 from tensordict import TensorDict
 from test_ant_agent import TINY as ANT_TINY
 from test_metaworld_agent import TINY as METAWORLD_TINY
 
-import hrlfd.recipes.ant_maze as ant_maze
-import hrlfd.recipes.drawer_open as drawer_open
-import hrlfd.recipes.maze as maze
+import hrlfd.recipes.hrl_continuous as continuous
+import hrlfd.recipes.hrl_discrete as maze
 from hrlfd import checkpoint as ckpt
 from hrlfd.cli import main
-from hrlfd.config import parse_config
 from hrlfd.errors import HrlfdError
+from hrlfd.registry import build_config
 
 MAZE = [*TINY_MAZE, "logger=none", "algo=hrac", "demo=null"]
 
@@ -42,8 +41,8 @@ def _stop_after_a_batch(monkeypatch, trainer_cls, after: int = 0) -> None:
     original = trainer_cls._boundary
 
     def wrapped(self, collector, *args):
-        if collector is not None and self.frames > after and self.stop_signal is None:
-            self.stop_signal = "SIGTERM"
+        if collector is not None and self.frames > after and stop_of(self).requested is None:
+            stop_of(self).requested = "SIGTERM"
         return original(self, collector, *args)
 
     monkeypatch.setattr(trainer_cls, "_boundary", wrapped)
@@ -58,7 +57,7 @@ def maze_run(tmp_path_factory) -> Path:
     torch.set_num_threads(1)
     run_dir = tmp_path_factory.mktemp("maze") / "run"
     with pytest.MonkeyPatch.context() as m:
-        _stop_after_a_batch(m, maze.MazeTrainer, after=800)  # in the main phase: both buffers hold data
+        _stop_after_a_batch(m, maze.HRLDiscreteRecipe, after=800)  # in the main phase: both buffers hold data
         assert main(["train", "maze", *MAZE, f"run_dir={run_dir}"]) == 130
     return run_dir
 
@@ -210,19 +209,17 @@ def test_a_maze_checkpoint_loads_with_weights_only(maze_run, capsys):
 
 def test_an_ant_checkpoint_loads_with_weights_only(tmp_path, monkeypatch):
     run_dir = tmp_path / "run"
-    _stop_after_a_batch(monkeypatch, ant_maze.AntTrainer)
+    _stop_after_a_batch(monkeypatch, continuous.HRLContinuousRecipe)
     with pytest.raises(KeyboardInterrupt):
-        ant_maze.train(parse_config(ant_maze.Config, [*ANT_TINY, f"run_dir={run_dir}", "algo=hrac"]))
+        continuous.train(build_config("ant_maze", [*ANT_TINY, f"run_dir={run_dir}", "algo=hrac"]))
     env = _loads_plain(run_dir)["collector"]["env"]
     assert env["sim_state"]["data"].dtype == torch.float64  # MuJoCo's state, bit for bit
 
 
 def test_a_metaworld_checkpoint_loads_with_weights_only(tmp_path, monkeypatch):
     run_dir = tmp_path / "run"
-    _stop_after_a_batch(monkeypatch, drawer_open.AntTrainer)  # Meta-World runs on it too
+    _stop_after_a_batch(monkeypatch, continuous.HRLContinuousRecipe)  # Meta-World runs on it too
     with pytest.raises(KeyboardInterrupt):
-        drawer_open.train(
-            parse_config(drawer_open.Config, [*METAWORLD_TINY, f"run_dir={run_dir}", "algo=hrac"])
-        )
+        continuous.train(build_config("drawer_open", [*METAWORLD_TINY, f"run_dir={run_dir}", "algo=hrac"]))
     envs = _loads_plain(run_dir)["collector"]["env"]["envs"]
     assert envs and "mj" in envs[0] and "attrs" in envs[0]

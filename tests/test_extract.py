@@ -13,7 +13,7 @@ from hrlfd.data.maze_demos import _BfsPlanner
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_GOAL, MAZE_SHAPE, MAZE_START, bfs_distances, free_cells
 from hrlfd.errors import HrlfdError
 from hrlfd.evaluate import first_episode_mask, rollout_episodes
-from hrlfd.recipes import maze
+from hrlfd.recipes import hrl_discrete as maze
 
 INFO = RolloutInfo(MAZE_ENV_ID, "absolute", has_success=True, source="scripted")
 

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from hrlfd.cli import main
 from hrlfd.data.demo import _FILE_KEYS, load_demo
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, wall_grid
-from hrlfd.recipes.maze import Config
+from hrlfd.recipes.hrl_discrete import Config
 
 SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
 GOOD = load_demo("maze_q4")
@@ -304,19 +304,18 @@ def bad_overrides(draw) -> list[str]:
 
 
 def maze_choices() -> dict[str, tuple[str, ...]]:
-    """The Maze recipe's string-valued switches and their allowed values."""
-    import hrlfd.recipes.maze as maze
-
-    return maze._CHOICES
+    """The Maze recipe's string-valued switches and their allowed values (the ``choices`` of its knobs)."""
+    fields = dataclasses.fields(Config)
+    return {f.name: f.metadata["choices"] for f in fields if f.metadata.get("choices") and f.name != "algo"}
 
 
 def test_fuzz_impossible_configs(monkeypatch):
-    import hrlfd.recipes.maze as maze
+    import hrlfd.recipes.hrl_discrete as maze
 
     def no_training(*_a, **_k):
         raise AssertionError("a generated config was valid and reached training")
 
-    monkeypatch.setattr(maze.MazeTrainer, "__init__", no_training)
+    monkeypatch.setattr(maze.HRLDiscreteRecipe, "__init__", no_training)
     seen = {"n": 0}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -17,8 +17,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import hrlfd.runs
-import hrlfd.training
+import hrlfd.recipes.hrl_continuous
+import hrlfd.run.directory
 from hrlfd.cli import RECIPES, main, recipe_module
 
 SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
@@ -50,8 +50,8 @@ def no_training(monkeypatch):
     def refuse(*_a, **_k):
         raise AssertionError("a generated input was accepted and reached training")
 
-    monkeypatch.setattr(hrlfd.runs, "create_run_dir", refuse)
-    monkeypatch.setattr(hrlfd.training.ResumableTrainer, "run", refuse)
+    monkeypatch.setattr(hrlfd.run.directory, "create_run_dir", refuse)
+    monkeypatch.setattr(hrlfd.recipes.hrl_continuous.HRLContinuousRecipe, "train", refuse)
 
 
 def _fields(recipe: str) -> dict[str, dataclasses.Field]:

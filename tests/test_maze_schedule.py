@@ -6,12 +6,13 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import TINY_MAZE
+from conftest import TINY_MAZE, stop_of
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-import hrlfd.recipes.maze as maze
+import hrlfd.recipes.hrl_discrete as maze
 from hrlfd.cli import main
 from hrlfd.config import parse_config
+from hrlfd.data.buffers import high_level_transitions
 from hrlfd.errors import HrlfdError
 
 TINY = [*TINY_MAZE, "logger=none", "algo=hrac", "demo=null"]
@@ -37,7 +38,7 @@ def _frames(run_dir: Path) -> list[int]:
 
 
 def test_defaults_are_hracs_schedule_and_the_papers_weights():
-    cfg = maze.Config()
+    cfg = parse_config(maze.Config, [])  # the values of configs/maze.yaml
     assert cfg.man_actor_schedule == "hrac" and cfg.man_actor_delay == 2
     assert cfg.man_timeout_terminal and cfg.ctrl_layout == "episode"
     assert cfg.frames_per_batch == cfg.num_envs * cfg.max_steps
@@ -91,7 +92,7 @@ def _rollout(timeout_terminal: bool):
     env = maze.make_env(cfg, 3, seed=0)
     with set_exploration_type(ExplorationType.RANDOM):
         batch = env.rollout(45, agent.policy, break_when_any_done=False)
-    return batch, maze.high_level_transitions(batch, timeout_terminal)
+    return batch, high_level_transitions(batch, timeout_terminal=timeout_terminal, start_step=True)
 
 
 def test_time_outs_end_the_managers_td_target_only_when_asked():
@@ -152,15 +153,15 @@ def test_the_episode_layout_resumes_as_if_never_stopped(tmp_path, capsys, monkey
             return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
 
     assert main(["train", "maze", *extra, f"run_dir={tmp_path / 'ref'}"]) == 0
-    original = maze.MazeTrainer._boundary
+    original = maze.HRLDiscreteRecipe._boundary
 
     def stop_at_1520(self, *args):
-        if self.frames == 1520 and self.stop_signal is None:
-            self.stop_signal = "SIGTERM"
+        if self.frames == 1520 and stop_of(self).requested is None:
+            stop_of(self).requested = "SIGTERM"
         return original(self, *args)
 
     with monkeypatch.context() as m:
-        m.setattr(maze.MazeTrainer, "_boundary", stop_at_1520)
+        m.setattr(maze.HRLDiscreteRecipe, "_boundary", stop_at_1520)
         assert main(["train", "maze", *extra, f"run_dir={tmp_path / 'run'}"]) == 130
     capsys.readouterr()
     assert main(["train", "--resume", str(tmp_path / "run")]) == 0

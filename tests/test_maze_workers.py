@@ -6,8 +6,9 @@ import functools
 import torch
 from torch import nn
 
-import hrlfd.recipes.maze as maze
+import hrlfd.recipes.hrl_discrete as maze
 from hrlfd.config import parse_config
+from hrlfd.training import make_collector
 
 
 def _last_linear(net: nn.Module) -> nn.Linear:
@@ -22,7 +23,14 @@ def test_every_worker_runs_the_trainers_weights_and_mode():
     agent = maze.make_agent(cfg, torch.device("cpu"))
     agent.gate.set_mode("uniform")
     env_fn = functools.partial(maze.make_env, cfg, cfg.num_envs, cfg.seed)
-    collector = maze.make_collector(cfg, env_fn, agent.policy, 2000, cfg.seed)
+    collector = make_collector(
+        env_fn,
+        agent.policy,
+        frames_per_batch=cfg.frames_per_batch,
+        total_frames=2000,
+        num_workers=cfg.num_workers,
+        seed=cfg.seed,
+    )
     try:
         it = iter(collector)
         first = next(it)
@@ -33,7 +41,7 @@ def test_every_worker_runs_the_trainers_weights_and_mode():
             manager_out = _last_linear(agent.manager.module)
             manager_out.weight.zero_()
             manager_out.bias.fill_(1.0)
-            for p in agent.anet.parameters():
+            for p in agent.psi.parameters():
                 p.mul_(1e4)
             ctrl_out = _last_linear(agent.ctrl_net)
             ctrl_out.weight.zero_()

@@ -8,18 +8,18 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import stop_of
 from torchrl.envs import check_env_specs
 
-import hrlfd.recipes.door_open as door_open
-import hrlfd.recipes.drawer_open as drawer_open
-from hrlfd.config import parse_config
+import hrlfd.recipes.hrl_continuous as continuous
 from hrlfd.data.ant_demos import hindsight_subgoals
 from hrlfd.data.demo import DemoError, Demonstration, load_demo, save_demo, validate_demo
 from hrlfd.data.metaworld_demos import METAWORLD_DEMO_ENV_IDS, make_demo, make_metaworld_demo
 from hrlfd.envs.metaworld_batch import MetaWorldBatchEnv
-from hrlfd.runs import load_config
+from hrlfd.registry import build_config
+from hrlfd.run.directory import load_config
 
-RECIPES = {"door_open": door_open, "drawer_open": drawer_open}
+RECIPES = ("door_open", "drawer_open")
 
 
 @pytest.fixture(autouse=True)
@@ -117,34 +117,33 @@ def test_quality_one_is_a_suboptimal_demo(task):
 
 # ---------------------------------------------------------------------------------------------- the agent
 def test_agent_on_hand_xyz_sees_the_full_state_and_fits_the_workspace():
-    cfg = parse_config(door_open.Config, ["hidden=16", "device=cpu", "algo=hrac"])
+    cfg = build_config("door_open", ["hidden=16", "device=cpu", "algo=hrac"])
     assert cfg.subgoal_scale == pytest.approx(0.05) and cfg.max_steps == 25 and cfg.eval_steps == 50
     assert cfg.man_noise == pytest.approx(0.03) and cfg.man_noise_clip == pytest.approx(
         0.0025
     )  # 0.6 σ, 0.05 σ
-    hrac_noise = parse_config(door_open.Config, ["algo=hrac", "man_noise=0.005"])
+    hrac_noise = build_config("door_open", ["algo=hrac", "man_noise=0.005"])
     assert hrac_noise.man_noise == 0.005  # an explicit value wins over the derived one
-    std = parse_config(door_open.Config, ["protocol=standard", "algo=hrac"])
+    std = build_config("door_open", ["protocol=standard", "algo=hrac"])
     assert std.max_steps == std.eval_steps == 500
-    agent = door_open.make_agent(cfg, torch.device("cpu"))
+    agent = continuous.make_agent(cfg, torch.device("cpu"))
     s, g = torch.randn(6, 39), 0.05 * torch.rand(6, 3)
     a = agent.ctrl_actor(s, g)
     assert a.shape == (6, 4) and a.abs().max() <= 1
     moved = s.clone()
     moved[:, :3] += 0.1
     assert not torch.allclose(agent.ctrl_actor(moved, g), a)  # the controller sees the hand (nothing masked)
-    sub = agent.manager(door_open.make_env(cfg, 1, 0).reset())["action"]
+    sub = agent.manager(continuous.make_env(cfg, 1, 0).reset())["action"]
     assert sub.shape == (1, 3) and sub.abs().max() <= 0.05
-    torch.testing.assert_close(agent.psi(s[:, :3]), agent.anet(s[:, :3] / 0.02))  # ψ on 2 cm cells
+    torch.testing.assert_close(agent.psi_goal(s[:, :3]), agent.psi(s[:, :3] / 0.02))  # ψ on 2 cm cells
 
 
 def test_subgoals_enter_the_networks_divided_by_their_scale():
     """g/σ reaches the controller's actor and critics and the manager's critics (Meta-World); HRAC's Ant: raw g."""
     from hrlfd.modules.networks import ScaledInput
-    from hrlfd.recipes import ant_maze
 
-    cfg = parse_config(door_open.Config, ["hidden=16", "device=cpu", "algo=hrac"])
-    agent = door_open.make_agent(cfg, torch.device("cpu"))
+    cfg = build_config("door_open", ["hidden=16", "device=cpu", "algo=hrac"])
+    agent = continuous.make_agent(cfg, torch.device("cpu"))
     s, g, a = torch.randn(6, 39), 0.05 * torch.rand(6, 3) - 0.025, torch.rand(6, 4)
     inner = agent.ctrl_actor.net
     assert isinstance(inner, ScaledInput)
@@ -153,7 +152,7 @@ def test_subgoals_enter_the_networks_divided_by_their_scale():
         torch.testing.assert_close(critic(s, g, a), critic.net.net(s, g / 0.05, a))
     for critic in agent.man_critics:
         torch.testing.assert_close(critic(s, g), critic.net(s, g / 0.05))
-    ant = ant_maze.make_agent(parse_config(ant_maze.Config, ["hidden=16", "algo=hrac"]), torch.device("cpu"))
+    ant = continuous.make_agent(build_config("ant_maze", ["hidden=16", "algo=hrac"]), torch.device("cpu"))
     nets = [ant.ctrl_actor, *ant.ctrl_critics, *ant.man_critics]
     assert not any(isinstance(m, ScaledInput) for net in nets for m in net.modules())
 
@@ -194,14 +193,13 @@ def rows(run_dir: Path, drop=("wall_s",)) -> list[dict[str, str]]:
     ],
 )
 def test_smoke_both_tasks_both_protocols(tmp_path, demos, task, protocol, algo):
-    module = RECIPES[task]
     extra = [f"demo={demos[task]}"] if algo in ("hrl_rs", "rbrs") else []
     if protocol == "standard":
         extra.append("eval_max_steps=100")  # a 500-step evaluation is the protocol; 100 keeps the test short
-    cfg = parse_config(
-        module.Config, [*TINY, f"run_dir={tmp_path / 'run'}", f"protocol={protocol}", f"algo={algo}", *extra]
+    cfg = build_config(
+        task, [*TINY, f"run_dir={tmp_path / 'run'}", f"protocol={protocol}", f"algo={algo}", *extra]
     )
-    run_dir = module.train(cfg)
+    run_dir = continuous.train(cfg)
     got = rows(run_dir)
     assert [int(r["frames"]) for r in got] == [75, 150]
     for r in got:
@@ -216,7 +214,7 @@ def test_smoke_both_tasks_both_protocols(tmp_path, demos, task, protocol, algo):
     if algo in ("hrl_rs", "rbrs"):
         assert min(float(r["demo_potential"]) for r in got) > 0
     assert (run_dir / "curve.png").is_file()
-    res = module.evaluate_run(run_dir, episodes=2)
+    res = continuous.evaluate_run(run_dir, episodes=2)
     assert 0.0 <= res["eval_success"] <= 1.0
 
 
@@ -225,27 +223,27 @@ def test_drawer_open_resume_equals_uninterrupted(tmp_path, monkeypatch, demos):
     extra = ["algo=rbrs", f"demo={demos['drawer_open']}", "rollout_len=15"]
 
     def cfg(run_dir, *more):
-        return parse_config(drawer_open.Config, [*TINY, f"run_dir={run_dir}", *extra, *more])
+        return build_config("drawer_open", [*TINY, f"run_dir={run_dir}", *extra, *more])
 
-    reference = drawer_open.train(cfg(tmp_path / "ref"))
+    reference = continuous.train(cfg(tmp_path / "ref"))
     run_dir = tmp_path / "run"
-    original = drawer_open.AntTrainer._boundary
+    original = continuous.HRLContinuousRecipe._boundary
 
     def stop_at_90(self, collector):
-        if self.frames == 90 and self.stop_signal is None:
-            self.stop_signal = "SIGTERM"
+        if self.frames == 90 and stop_of(self).requested is None:
+            stop_of(self).requested = "SIGTERM"
         return original(self, collector)
 
     with monkeypatch.context() as m:
-        m.setattr(drawer_open.AntTrainer, "_boundary", stop_at_90)
+        m.setattr(continuous.HRLContinuousRecipe, "_boundary", stop_at_90)
         with pytest.raises(KeyboardInterrupt, match="at frame 90"):
-            drawer_open.train(cfg(run_dir))
+            continuous.train(cfg(run_dir))
     assert [int(r["frames"]) for r in rows(run_dir)] == [75]
     saved = load_config(run_dir)
     saved["run_dir"] = str(run_dir)
-    assert drawer_open.train(parse_config(drawer_open.Config, saved), resume=True) == run_dir
+    assert continuous.train(build_config("drawer_open", saved), resume=True) == run_dir
     assert rows(run_dir) == rows(reference)
-    other = drawer_open.train(cfg(tmp_path / "other", "seed=1"))
+    other = continuous.train(cfg(tmp_path / "other", "seed=1"))
     assert rows(other) != rows(reference)
 
 
@@ -299,32 +297,31 @@ def test_video_without_an_offscreen_backend_is_one_line():
 
 
 def test_standard_protocol_trains_psi_early_and_reaches_every_variation():
-    std = parse_config(drawer_open.Config, ["protocol=standard", "algo=hrac"])
+    std = build_config("drawer_open", ["protocol=standard", "algo=hrac"])
     assert std.adj_first_frames == 10_000 and std.adj_retrain_frames == 50_000
     assert std.m == 25 and not std.time_limit_terminal  # k + 20 cm of drawer x range in 1 cm steps
-    assert parse_config(door_open.Config, ["protocol=standard", "algo=hrac"]).m == 15  # k + 10 cm
-    paper = parse_config(drawer_open.Config, ["algo=hrac"])
+    assert build_config("door_open", ["protocol=standard", "algo=hrac"]).m == 15  # k + 10 cm
+    paper = build_config("drawer_open", ["algo=hrac"])
     assert paper.adj_first_frames == 0 and paper.adj_retrain_frames == 2_500
-    mine = parse_config(drawer_open.Config, ["protocol=standard", "algo=hrac", "m=10", "adj_first_frames=0"])
+    mine = build_config("drawer_open", ["protocol=standard", "algo=hrac", "m=10", "adj_first_frames=0"])
     assert mine.m == 10 and mine.adj_first_frames == 0  # explicit values win
 
 
 def test_controller_critics_have_layer_norm_on_metaworld_only():
     from torch import nn
 
-    from hrlfd.recipes import ant_maze
-    from hrlfd.recipes.ant_common import make_agent
+    from hrlfd.agents.continuous import make_agent
 
     def critic_norms(agent) -> int:
         return sum(isinstance(m, nn.LayerNorm) for c in agent.ctrl_critics for m in c.modules())
 
-    mw = parse_config(drawer_open.Config, ["algo=hrac"])
+    mw = build_config("drawer_open", ["algo=hrac"])
     assert mw.ctrl_critic_layer_norm
     agent = make_agent(mw, torch.device("cpu"))
     assert critic_norms(agent) == 4  # 2 critics × 2 hidden layers
     assert not any(isinstance(m, nn.LayerNorm) for m in agent.ctrl_actor.modules())
     assert not any(isinstance(m, nn.LayerNorm) for c in agent.man_critics for m in c.modules())
-    ant = parse_config(ant_maze.Config, ["algo=hrac"])
+    ant = build_config("ant_maze", ["algo=hrac"])
     assert critic_norms(make_agent(ant, torch.device("cpu"))) == 0  # HRAC's plain MLPs
 
 
@@ -333,10 +330,10 @@ def test_a_run_saved_before_the_layer_norm_key_resumes_with_its_plain_critics(tm
     from hrlfd.cli import resume_training
 
     run_dir = tmp_path / "old"
-    cfg = parse_config(
-        drawer_open.Config, [*TINY, f"run_dir={run_dir}", "algo=hrac", "ctrl_critic_layer_norm=false"]
+    cfg = build_config(
+        "drawer_open", [*TINY, f"run_dir={run_dir}", "algo=hrac", "ctrl_critic_layer_norm=false"]
     )
-    drawer_open.train(cfg)
+    continuous.train(cfg)
     # what the code before the key saved: both saved configs without it
     config_yaml = run_dir / "config.yaml"
     lines = config_yaml.read_text().splitlines(keepends=True)

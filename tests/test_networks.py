@@ -25,7 +25,7 @@ def test_scaled_input_scales_and_offsets_the_goal():
 
 
 def test_maze_agent_uses_raw_inputs_unless_asked():
-    from hrlfd.recipes import maze
+    from hrlfd.recipes import hrl_discrete as maze
 
     raw = maze.make_agent(parse_config(maze.Config, ["algo=hrac", "demo=null"]), torch.device("cpu"))
     assert not any(isinstance(m, ScaledInput) for m in raw.controller.modules())

@@ -6,7 +6,8 @@ import pytest
 import torch
 from conftest import TINY_MAZE
 
-import hrlfd.recipes.maze as maze
+import hrlfd.agents.discrete as maze_agents
+import hrlfd.recipes.hrl_discrete as maze
 from hrlfd import checkpoint as ckpt
 from hrlfd.cli import main
 
@@ -39,13 +40,15 @@ def _nan_actor_gradient(out, self, *_):
 CASES = {
     "manager critic": (
         lambda m: m.setattr(
-            maze.ManagerLoss, "value_loss", _after(30, maze.ManagerLoss.value_loss, _nan_critic)
+            maze_agents.ManagerLoss, "value_loss", _after(30, maze_agents.ManagerLoss.value_loss, _nan_critic)
         ),
         ["non-finite loss_manager_critic", "manager update"],
     ),
     "manager actor gradient": (
         lambda m: m.setattr(
-            maze.ManagerLoss, "actor_loss", _after(30, maze.ManagerLoss.actor_loss, _nan_actor_gradient)
+            maze_agents.ManagerLoss,
+            "actor_loss",
+            _after(30, maze_agents.ManagerLoss.actor_loss, _nan_actor_gradient),
         ),
         ["non-finite gradient of loss_manager_actor", "manager update"],
     ),

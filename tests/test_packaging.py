@@ -45,8 +45,19 @@ def test_wheel_holds_the_top_level_packages_and_demos(wheel: Path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
     expected = {
         "hrlfd/cli.py",
-        "hrlfd/recipes/maze.py",
-        "hrlfd/recipes/ant_common.py",
+        "hrlfd/recipes/hrl_discrete.py",
+        "hrlfd/recipes/configs/maze.yaml",
+        "hrlfd/agents/discrete.py",
+        "hrlfd/run/session.py",
+        "hrlfd/recipes/hrl_continuous.py",
+        "hrlfd/recipes/configs/ant_maze.yaml",
+        "hrlfd/recipes/configs/ant_gather.yaml",
+        "hrlfd/recipes/configs/door_open_paper.yaml",
+        "hrlfd/recipes/configs/door_open_standard.yaml",
+        "hrlfd/recipes/configs/drawer_open_paper.yaml",
+        "hrlfd/recipes/configs/drawer_open_standard.yaml",
+        "hrlfd/agents/continuous.py",
+        "hrlfd/tasks.py",
         "hrlfd/transforms/__init__.py",
         "hrlfd/transforms/subgoal.py",
         "hrlfd/losses/__init__.py",
@@ -66,10 +77,10 @@ def test_wheel_holds_the_top_level_packages_and_demos(wheel: Path) -> None:
 def test_unpacked_wheel_imports_from_itself(wheel: Path, tmp_path: Path) -> None:
     zipfile.ZipFile(wheel).extractall(tmp_path)
     code = (
-        "import hrlfd.losses, hrlfd.transforms, hrlfd.recipes.maze\n"
+        "import hrlfd.losses, hrlfd.transforms, hrlfd.recipes.hrl_discrete\n"
         "from hrlfd.data.demo import load_demo\n"
         "demo = load_demo('maze_q4')\n"
-        "print(hrlfd.losses.__file__); print(hrlfd.transforms.__file__); print(hrlfd.recipes.maze.__file__)\n"
+        "print(hrlfd.losses.__file__); print(hrlfd.transforms.__file__); print(hrlfd.recipes.hrl_discrete.__file__)\n"
         "print(len(demo.states))\n"
     )
     env = {**os.environ, "PYTHONPATH": str(tmp_path)}

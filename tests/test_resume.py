@@ -12,9 +12,10 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import TINY_MAZE
+from conftest import TINY_MAZE, stop_of
 
-import hrlfd.recipes.maze as maze
+import hrlfd.agents.discrete as maze_agents
+import hrlfd.recipes.hrl_discrete as maze
 from hrlfd import checkpoint as ckpt
 from hrlfd.cli import main
 
@@ -43,15 +44,15 @@ def reference(tmp_path_factory) -> Path:
 
 def _stop_at(monkeypatch, frames: int) -> None:
     """Deliver a 'signal' right after the batch that reaches ``frames`` (what the real handler sets)."""
-    for name in ("_boundary", "_boundary_at_phase_change"):
-        original = getattr(maze.MazeTrainer, name)
+    for name in ("_boundary",):
+        original = getattr(maze.HRLDiscreteRecipe, name)
 
         def wrapped(self, *args, _original=original):
-            if self.frames == frames and self.stop_signal is None:
-                self.stop_signal = "SIGTERM"
+            if self.frames == frames and stop_of(self).requested is None:
+                stop_of(self).requested = "SIGTERM"
             return _original(self, *args)
 
-        monkeypatch.setattr(maze.MazeTrainer, name, wrapped)
+        monkeypatch.setattr(maze.HRLDiscreteRecipe, name, wrapped)
 
 
 def test_same_seed_same_metrics_bit_for_bit(tmp_path, reference):
@@ -65,7 +66,7 @@ def test_a_finished_run_is_extended_with_frames(tmp_path, capsys, reference):
     """``--resume RUN_DIR frames=N``: learning goes on from the final state; the first 2,400 frames' rows stay."""
     import shutil
 
-    from hrlfd.runs import load_config
+    from hrlfd.run.directory import load_config
 
     run_dir = tmp_path / "run"
     shutil.copytree(reference, run_dir)
@@ -207,7 +208,7 @@ def test_checkpoint_holds_what_a_run_needs(reference):
 
 # ---------------------------------------------------------------------------------------------- lock
 def test_live_run_dir_is_refused_and_stale_lock_taken_over(tmp_path, capsys, reference):
-    from hrlfd.runs import RunLock
+    from hrlfd.run.lock import RunLock
 
     run_dir = tmp_path / "run"
     with pytest.MonkeyPatch.context() as m:
@@ -234,7 +235,7 @@ def test_live_run_dir_is_refused_and_stale_lock_taken_over(tmp_path, capsys, ref
 # ---------------------------------------------------------------------------------------------- numerics, W&B
 def test_non_finite_loss_stops_the_run_naming_term_and_step(tmp_path, capsys, monkeypatch):
     calls = {"n": 0}
-    original = maze.ControllerA2CLoss.forward
+    original = maze_agents.ControllerA2CLoss.forward
 
     def poisoned(self, td):
         out = original(self, td)
@@ -243,7 +244,7 @@ def test_non_finite_loss_stops_the_run_naming_term_and_step(tmp_path, capsys, mo
             out.set("loss_critic", out["loss_critic"] * float("nan"))
         return out
 
-    monkeypatch.setattr(maze.ControllerA2CLoss, "forward", poisoned)
+    monkeypatch.setattr(maze_agents.ControllerA2CLoss, "forward", poisoned)
     run_dir = tmp_path / "run"
     assert train(run_dir) == 3
     err = capsys.readouterr().err.strip().splitlines()

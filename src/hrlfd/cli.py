@@ -12,18 +12,10 @@ import csv
 import importlib
 import sys
 from pathlib import Path
-from types import ModuleType
 
 from hrlfd.errors import HrlfdError
+from hrlfd.registry import RECIPES, build_config, recipe_module
 
-#: The one place that lists the recipes (module under ``hrlfd.recipes``, shipped from the top-level ``recipes/``).
-RECIPES: dict[str, str] = {
-    "maze": "hrlfd.recipes.maze",
-    "ant_maze": "hrlfd.recipes.ant_maze",
-    "ant_gather": "hrlfd.recipes.ant_gather",
-    "door_open": "hrlfd.recipes.door_open",
-    "drawer_open": "hrlfd.recipes.drawer_open",
-}
 #: ``hrlfd demo make TASK``: (module, function, *leading args); the function takes (…, quality, seed=…).
 DEMO_MAKERS: dict[str, tuple[str, ...]] = {
     "maze": ("hrlfd.data.maze_demos", "make_maze_demo"),
@@ -33,12 +25,6 @@ DEMO_MAKERS: dict[str, tuple[str, ...]] = {
     "drawer_open": ("hrlfd.data.metaworld_demos", "make_demo", "drawer_open"),
 }
 IMPORT_TASKS = ("maze", "ant_maze", "ant_gather")  # demo import (the authors' NumPy files)
-
-
-def recipe_module(name: str) -> ModuleType:
-    if name not in RECIPES:
-        raise HrlfdError(f"unknown recipe {name!r}; expected one of {', '.join(RECIPES)}")
-    return importlib.import_module(RECIPES[name])
 
 
 def _kv(items: list[str]) -> dict[str, str]:
@@ -54,8 +40,7 @@ def _kv(items: list[str]) -> dict[str, str]:
 def resume_training(run_dir: Path, frames: str | int | None = None) -> Path:
     """Continue the run in ``run_dir`` from its latest checkpoint with its saved config (``hrlfd train --resume``);
     ``frames`` runs it on to that many frames (a finished run is extended; fewer than the run's is an error)."""
-    from hrlfd.config import parse_config
-    from hrlfd.runs import load_config
+    from hrlfd.run.directory import load_config
 
     saved = load_config(run_dir)
     module = recipe_module(saved.get("recipe", ""))
@@ -65,14 +50,13 @@ def resume_training(run_dir: Path, frames: str | int | None = None) -> Path:
     old_frames = saved.get("frames")
     if frames is not None:
         saved["frames"] = frames
-    cfg = parse_config(module.Config, saved)
+    cfg = build_config(saved.get("recipe", ""), saved)
     if isinstance(old_frames, int) and cfg.frames < old_frames:
         raise HrlfdError(f"frames={cfg.frames} is below the run's {old_frames}: a run can only be extended")
     return module.train(cfg, resume=True)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from hrlfd.config import parse_config
 
     overrides = list(args.overrides)
     if args.recipe is not None and "=" in args.recipe:  # ``train --resume DIR frames=N``: no recipe given
@@ -95,14 +79,30 @@ def cmd_train(args: argparse.Namespace) -> int:
         if args.recipe is None:
             raise HrlfdError("name a recipe (hrlfd train maze ...) or give --resume RUN_DIR")
         module = recipe_module(args.recipe)
-        cfg = parse_config(module.Config, overrides)
+        cfg = build_config(args.recipe, overrides)
         run_dir = module.train(cfg)
     print(f"run_dir: {run_dir}")
     return 0
 
 
+def cmd_config(args: argparse.Namespace) -> int:
+    """Every key of a recipe with its value, doc and range; with overrides or ``--run``, the resolved config."""
+    from hrlfd.config import describe
+    from hrlfd.run.directory import load_config
+
+    if args.run is not None:
+        saved = load_config(Path(args.run))
+        cfg = build_config(saved.get("recipe", ""), saved)
+    else:
+        if args.recipe is None:
+            raise HrlfdError("name a recipe (hrlfd config maze [key=value ...]) or give --run RUN_DIR")
+        cfg = build_config(args.recipe, list(args.overrides))
+    print("\n".join(describe(cfg)))
+    return 0
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
-    from hrlfd.runs import load_config
+    from hrlfd.run.directory import load_config
 
     if args.episodes < 1:
         raise HrlfdError(f"episodes must be ≥ 1, got {args.episodes}")
@@ -200,7 +200,7 @@ def _demo_import(args: argparse.Namespace) -> None:
 
 def _demo_extract(args: argparse.Namespace) -> None:
     from hrlfd.data.extract import PICKS, demo_from_rollout
-    from hrlfd.runs import load_config
+    from hrlfd.run.directory import load_config
 
     kv = _options(args.options, ("pick", "episodes", "seed", "out"), "extract")
     pick = kv.get("pick", "median")
@@ -253,6 +253,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("overrides", nargs="*", help="key=value config overrides")
     t.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue a run from its checkpoint")
     t.set_defaults(fn=cmd_train)
+    c = sub.add_parser("config", help="every key of a recipe with its value, doc and range (resolved)")
+    c.add_argument("recipe", nargs="?", help=f"one of {', '.join(RECIPES)}")
+    c.add_argument("overrides", nargs="*", help="key=value config overrides")
+    c.add_argument("--run", metavar="RUN_DIR", default=None, help="the resolved config of a run")
+    c.set_defaults(fn=cmd_config)
     e = sub.add_parser("eval", help="evaluate a run's checkpoint")
     e.add_argument("run_dir")
     e.add_argument("--episodes", type=int, default=50)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
@@ -22,10 +23,17 @@ ALGO_PRESETS: dict[str, dict[str, float]] = {
 }
 
 
-def parse_config(schema: type[T], overrides: list[str] | dict[str, Any] | None = None) -> T:
-    """Build ``schema`` from ``key=value`` strings (or a dict); errors become one-line :class:`HrlfdError`."""
-    base = OmegaConf.structured(schema)
+def parse_config(
+    schema: type[T], overrides: list[str] | dict[str, Any] | None = None, base: str | Path | None = None
+) -> T:
+    """Build ``schema`` from its task's YAML file (``base``, else the schema's ``CONFIG_FILE`` when it has one),
+    then ``key=value`` strings (or a dict); errors become one-line :class:`HrlfdError`."""
+    base = base or getattr(schema, "CONFIG_FILE", None)
     try:
+        layers = [OmegaConf.structured(schema)]
+        if base is not None:
+            layers.append(OmegaConf.load(base))
+        base = OmegaConf.merge(*layers)
         if isinstance(overrides, dict):
             merged = OmegaConf.merge(base, OmegaConf.create(overrides))
         else:
@@ -52,6 +60,44 @@ def parse_config(schema: type[T], overrides: list[str] | dict[str, Any] | None =
     if validate is not None:
         validate()
     return cfg
+
+
+def knob(default: Any, doc: str, range: str | None = None, choices: tuple[Any, ...] | None = None) -> Any:
+    """A config field with its one-line ``doc`` and its allowed values beside it: ``range`` one of
+    ``non_negative``, ``positive``, ``at_least_one``, ``unit_interval`` (checked by :func:`check_knobs`, ``None``
+    values pass: they come from a preset), or ``choices``."""
+    meta = {"doc": doc, "range": range, "choices": choices}
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def check_knobs(cfg: Any) -> None:
+    """Every field declared with :func:`knob` lies in its range or among its choices (one-line error)."""
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        if value is None:
+            continue
+        if f.metadata.get("range") is not None:
+            ok, what = _RANGES[f.metadata["range"]]
+            require(ok(value), f"{f.name} {what}, got {value}")
+        choices = f.metadata.get("choices")
+        if choices is not None:
+            require(value in choices, f"unknown {f.name} {value!r}; expected one of {', '.join(choices)}")
+
+
+def describe(cfg: Any) -> list[str]:
+    """``key: value  # doc [range]`` for every field of ``cfg``, in declaration order (``hrlfd config``)."""
+    lines = []
+    for f in dataclasses.fields(cfg):
+        value = (
+            yaml.safe_dump(getattr(cfg, f.name), default_flow_style=True).strip().removesuffix("...").strip()
+        )
+        doc = f.metadata.get("doc", "")
+        allowed = f.metadata.get("range") or (
+            "|".join(map(str, f.metadata["choices"])) if f.metadata.get("choices") else ""
+        )
+        note = f"  # {doc}" + (f" [{allowed}]" if allowed else "") if doc else ""
+        lines.append(f"{f.name}: {value}{note}")
+    return lines
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:
@@ -101,3 +147,113 @@ def require_run_keys(cfg: Any, loggers: tuple[str, ...], devices: tuple[str, ...
         cfg.device in devices or re.fullmatch(r"cuda:\d+", cfg.device) is not None,
         f"unknown device {cfg.device!r}; expected auto, cpu, cuda or cuda:N",
     )
+
+
+# ---------------------------------------------------------------------------------------------- sections
+# The keys every recipe shares, declared once with their docs and ranges; each task's YAML file gives their
+# values (``???``: no value outside a task's file). A recipe's config inherits the sections it uses and adds its
+# family's own keys, so overrides stay flat (``m=3``, not ``hierarchy.m=3``).
+_ = "???"
+
+
+@dataclasses.dataclass
+class RunConfig:
+    """What a run is: recipe, variant, seed, budget, demo, device, logging, collection, evaluation, checkpoints."""
+
+    recipe: str = knob(_, "the task's recipe name (hrlfd train <recipe>)")
+    algo: str = knob(_, "variant: fills η₂, η₁, λ left null", choices=tuple(ALGO_PRESETS))
+    seed: int = knob(_, "seed of torch, NumPy, Python and the envs")
+    frames: int = knob(_, "env steps of the run (all phases)", "positive")
+    demo: str | None = knob(_, "a shipped demo name or a demo file; null: none (hrl0, hrac ignore it)")
+    device: str = knob(_, "auto | cpu | cuda | cuda:N (auto: CUDA when available)")
+    logger: str = knob(_, "wandb (offline by default) | csv | none; metrics.csv is always written")
+    wandb_mode: str = knob(
+        _, "W&B mode: offline (no account or network) | online", choices=("offline", "online")
+    )
+    project: str = knob(_, "W&B project")
+    run_dir: str | None = knob(_, "run directory (null: runs/<recipe>-<algo>-s<seed>-<time>-<pid>)")
+    progress: bool = knob(_, "show a progress bar")
+    threads: int = knob(_, "torch threads of the training process", "at_least_one")
+    num_envs: int = knob(_, "envs stepped together as one batched env", "at_least_one")
+    rollout_len: int = knob(_, "steps per env per collector batch", "at_least_one")
+    num_workers: int = knob(_, "> 0: TorchRL MultiSyncCollector over that many processes", "non_negative")
+    max_steps: int = knob(_, "steps before an episode times out", "at_least_one")
+    hidden: int = knob(_, "hidden width of the manager's and controller's MLPs", "at_least_one")
+    eval_every: int = knob(_, "frames between evaluations", "at_least_one")
+    eval_episodes: int = knob(
+        _, "episodes per evaluation (one per env of the evaluation batch)", "at_least_one"
+    )
+    checkpoint_every: int = knob(
+        _, "frames between checkpoints (0: only at frame 0, the end, on signals)", "non_negative"
+    )
+
+
+@dataclasses.dataclass
+class HierarchyConfig:
+    """The two levels and the paper's terms: k, η₂ (adjacency), η₁ (reachability), λ (shaping), m, ε_k."""
+
+    k: int = knob(_, "subgoal period: the manager proposes a subgoal every k steps", "at_least_one")
+    eta_adjacency: float | None = knob(
+        _, "η₂, the adjacency hinge's weight (null: from algo)", "non_negative"
+    )
+    eta_reachability: float | None = knob(
+        _, "η₁, the reachability term's weight (null: from algo)", "non_negative"
+    )
+    shaping: float | None = knob(_, "λ, the similarity shaping's weight (null: from algo)", "non_negative")
+    m: float | None = knob(
+        _, "reachability radius in steps: subgoals within m steps of the demo are free", "non_negative"
+    )
+    epsilon: float = knob(_, "ε_k: the ψ-distance of k steps", "positive")
+    sim_sigma_s: float = knob(_, "σ_s, the similarity kernel's width on the state", "positive")
+    sim_sigma_g: float = knob(_, "σ_g, its width on the subgoal", "positive")
+    sim_subgoal_weight: float = knob(
+        _, "w > 1 weighs the subgoal more than the state (paper)", "non_negative"
+    )
+    ctrl_lookahead_correction: bool = knob(
+        _, "add λΦ back to the controller's policy objective (Wiewiora 2003)"
+    )
+    off_policy_correction: bool = knob(_, "HIRO's relabelling of the manager's stored subgoals")
+    adj_demo_trajectory: bool = knob(
+        _, "the demo's trajectory labels k-step adjacency too (when a demo is used)"
+    )
+
+    @property
+    def uses_demo(self) -> bool:
+        """True when a demonstration term is on (η₁ > 0 or λ > 0); HRL-0 and HRAC ignore any demo."""
+        return bool(self.eta_reachability) or bool(self.shaping)
+
+
+@dataclasses.dataclass
+class AdjacencyConfig:
+    """ψ, the adjacency network, and its contrastive training (HRAC)."""
+
+    adj_retrain_frames: int = knob(_, "frames of new states between ψ rounds (0: none)", "non_negative")
+    adj_epochs: int = knob(_, "epochs of a ψ round", "non_negative")
+    adj_lr: float = knob(_, "ψ's Adam learning rate", "positive")
+    adj_batch: int = knob(_, "ψ's batch of cell pairs", "at_least_one")
+    adj_margin_pos: float = knob(_, "contrastive margin of adjacent pairs", "non_negative")
+    adj_margin_neg: float = knob(
+        _, "contrastive margin of non-adjacent pairs (≥ adj_margin_pos)", "non_negative"
+    )
+
+
+@dataclasses.dataclass
+class ManagerConfig:
+    """The manager's TD3."""
+
+    man_lr_actor: float = knob(_, "manager actor's learning rate", "positive")
+    man_lr_critic: float = knob(_, "manager critics' learning rate", "positive")
+    man_gamma: float = knob(_, "the manager's discount per segment", "unit_interval")
+    man_tau: float = knob(_, "Polyak rate of the manager's target networks", "unit_interval")
+    man_batch: int = knob(_, "manager batch", "at_least_one")
+    man_buffer: int = knob(_, "high-level replay buffer capacity", "at_least_one")
+    man_noise: float | None = knob(_, "std of the manager's exploration noise", "non_negative")
+
+
+def validate_common(cfg: Any, loggers: tuple[str, ...], devices: tuple[str, ...]) -> None:
+    """The checks every recipe's config shares: the algo preset, every knob's range, the run keys, the demo."""
+    apply_algo_preset(cfg)
+    check_knobs(cfg)
+    require_run_keys(cfg, loggers, devices)
+    if cfg.uses_demo:
+        require(cfg.demo is not None, f"algo={cfg.algo} uses the demonstration: set demo=<name or path>")

@@ -64,3 +64,59 @@ def evaluate(
         paths=td["observation"][..., :goal_dim].float(),
         mask=mask,
     )
+
+
+# ---------------------------------------------------------------------------------------------- a run's checkpoint
+def load_run_agent(recipe, run_dir, device="cpu"):
+    """Rebuild the agent of a run from its latest checkpoint: ``recipe.Config`` from the saved config (keys newer
+    than the run from ``Config.SAVED_DEFAULTS``), ``recipe.make_agent``, then the policy's and ψ's weights
+    (``hrlfd eval``, ``hrlfd demo extract``)."""
+    import dataclasses
+    from pathlib import Path
+
+    from hrlfd.checkpoint import STATE_FILE, checkpoint_path, load_state
+    from hrlfd.errors import HrlfdError
+
+    path = checkpoint_path(Path(run_dir))
+    if path is None:
+        raise HrlfdError(f"'{run_dir}' has no checkpoint")
+    state = load_state(path / STATE_FILE, map_location=device)
+    fields = {f.name for f in dataclasses.fields(recipe.Config)}
+    saved = {**getattr(recipe.Config, "SAVED_DEFAULTS", {}), **state["config"]}  # keys newer than the run
+    cfg = recipe.Config(**{k: v for k, v in saved.items() if k in fields})
+    agent = recipe.make_agent(cfg, torch.device(device))
+    agent.policy.load_state_dict(state["modules"]["policy"])
+    getattr(agent, recipe.PSI_ATTR).load_state_dict(state["modules"]["adjacency_network"])
+    return cfg, agent
+
+
+def _run_eval_env(recipe, run_dir, episodes: int, seed: int | None):
+    """A run's agent, config and evaluation env of ``episodes`` envs seeded ``seed`` (default: the run's own
+    evaluation seed); torch is seeded the same, so one call gives the same episodes every time."""
+    cfg, agent = load_run_agent(recipe, run_dir)
+    env, seed = recipe.make_eval_env(cfg, episodes, seed)
+    torch.manual_seed(seed)
+    return cfg, agent, env
+
+
+def evaluate_run(recipe, run_dir, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
+    """HRAC's evaluation of a run's checkpoint: mean return and steps, success rate where the task has one."""
+    cfg, agent, env = _run_eval_env(recipe, run_dir, episodes, seed)
+    info = recipe.rollout_info(cfg)
+    res = evaluate(env, agent.eval_policy, recipe.eval_steps(cfg), goal_dim=info["goal_dim"])
+    out = {"eval_reward": res.reward, "eval_steps": res.steps}
+    if info["has_success"]:
+        out.update(eval_success=res.success, eval_success_steps=res.success_steps)
+    return out
+
+
+def rollout_run(recipe, run_dir, episodes: int = 50, seed: int | None = None):
+    """``episodes`` evaluation episodes of a run's checkpoint, whole, and what they are (``demo extract``)."""
+    from hrlfd.data.extract import RolloutInfo
+
+    cfg, agent, env = _run_eval_env(recipe, run_dir, episodes, seed)
+    info = recipe.rollout_info(cfg)
+    td = rollout_episodes(env, agent.eval_policy, recipe.eval_steps(cfg))
+    return td, RolloutInfo(
+        info["env_id"], info["subgoal_kind"], has_success=info["has_success"], source=str(run_dir)
+    )

@@ -66,6 +66,30 @@ class MujocoFrames:
         self.renderer.close()
 
 
+class BatchFrames(MujocoFrames):
+    """:class:`MujocoFrames` of simulation ``index`` of a :class:`mujoco.batch.Batch` (the batched Ant envs): before
+    each frame its state is copied into an ``MjData`` of ``model`` and ``mj_forward`` computes the poses.
+    ``track``: a body id the camera follows from ``distance``, looking nearly straight down (over the walls)."""
+
+    def __init__(self, model, sim, index: int = 0, *, track: int | None = None, distance: float = 16.0, **kw):
+        import mujoco
+
+        self.model, self.sim, self.index = model, sim, index
+        if track is not None:
+            cam = mujoco.MjvCamera()
+            cam.type, cam.trackbodyid = mujoco.mjtCamera.mjCAMERA_TRACKING, track
+            cam.distance, cam.elevation, cam.azimuth = distance, -75.0, 90.0
+            kw["camera"] = cam
+        super().__init__(model, mujoco.MjData(model), **kw)
+
+    def capture(self) -> None:
+        import mujoco
+
+        self.sim.get_data(self.index, self.data)
+        mujoco.mj_forward(self.model, self.data)
+        super().capture()
+
+
 @torch.no_grad()
 def record_episode(
     env: EnvBase, policy: Callable, max_steps: int, frames: MujocoFrames

@@ -238,3 +238,18 @@ def cell_distance_table() -> torch.Tensor:
     via = torch.where(near[:, :, None], bfs[None, :, :], inf).amin(1)  # (H·W, F): min over a ∈ N(x)
     table = torch.where(near[None, :, :], via[:, None, :], inf).amin(-1)  # (H·W, H·W): min over b ∈ N(y)
     return (table + offset[:, None] + offset[None, :]).fill_diagonal_(0.0)
+
+
+_GROUND_TRUTH: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}
+
+
+@torch.no_grad()
+def adjacency_accuracy(anet, k: int, threshold: float, device) -> float:
+    """Accuracy of ‖ψ(a) − ψ(b)‖ < threshold against the BFS truth d(a, b) ≤ k over all free-cell pairs."""
+    if k not in _GROUND_TRUTH:
+        _GROUND_TRUTH[k] = (free_cells().float(), all_pairs_adjacent(k))
+    cells, truth = _GROUND_TRUTH[k]
+    z = anet(cells.to(device))
+    i, j = torch.triu_indices(len(cells), len(cells), offset=1)
+    pred = ((z[i] - z[j]).square().sum(-1) + 1e-12).sqrt() < threshold  # ψ's embedding distance
+    return (pred.cpu() == truth[i, j]).float().mean().item()

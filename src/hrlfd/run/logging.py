@@ -1,10 +1,12 @@
-"""Run logging: ``metrics.csv`` always, plus TorchRL's W&B (offline by default) or CSV logger."""
+"""Run logging: ``metrics.csv`` always, plus TorchRL's W&B (offline by default) or CSV logger; the running means
+between evaluations, the machine's row (``system.csv``) and the progress bar."""
 
 from __future__ import annotations
 
 import csv
 import math
 import os
+import resource
 from pathlib import Path
 from typing import Any
 
@@ -163,3 +165,86 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return repr(v)
     return str(v)
+
+
+class Means:
+    """Running means of the logged training terms between two evaluations."""
+
+    def __init__(self) -> None:
+        self.sums: dict[str, float] = {}
+        self.counts: dict[str, int] = {}
+
+    def add(self, values: dict[str, float]) -> None:
+        for k, v in values.items():
+            self.sums[k] = self.sums.get(k, 0.0) + v
+            self.counts[k] = self.counts.get(k, 0) + 1
+
+    def pop(self) -> dict[str, float]:
+        out = {k: self.sums[k] / self.counts[k] for k in self.sums}
+        self.sums, self.counts = {}, {}
+        return out
+
+    def state_dict(self) -> dict:
+        return {"sums": dict(self.sums), "counts": dict(self.counts)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.sums, self.counts = dict(state["sums"]), dict(state["counts"])
+
+
+def rss_mb() -> float:
+    """Current resident set size (Linux ``/proc/self/statm``; peak RSS elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def system_row(frames: int, wall: float, checkpoint_info: dict[str, float]) -> dict[str, float]:
+    """What the machine measured at an evaluation: frames/s, memory, the last checkpoint's size and write time."""
+    return {
+        "frames": frames,
+        "wall_s": wall,
+        "fps": frames / max(wall, 1e-9),
+        "rss_mb": rss_mb(),
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        **checkpoint_info,
+    }
+
+
+def progress_bar(cfg, initial: int = 0):
+    """tqdm over the run's frames (``None`` with ``progress=false``)."""
+    if not cfg.progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=cfg.frames,
+        initial=initial,
+        unit="frame",
+        unit_scale=True,
+        dynamic_ncols=True,
+        desc=f"{cfg.recipe}/{cfg.algo}",
+    )
+
+
+def timed_batches(collector, name: str = "collect"):
+    """The collector's batches, each ``next`` timed under TorchRL's :class:`~torchrl.timeit` as ``name``."""
+    from torchrl import timeit
+
+    it = iter(collector)
+    while True:
+        with timeit(name):
+            batch = next(it, None)
+        if batch is None:
+            return
+        yield batch
+
+
+def phase_times() -> dict[str, float]:
+    """Seconds spent per timed phase since the last call (TorchRL's ``timeit`` registry, then erased)."""
+    from torchrl import timeit
+
+    out = {f"time_{name}_s": total for name, total in timeit.todict(percall=False).items()}
+    timeit.erase()
+    return out

@@ -1,0 +1,100 @@
+# HRAC's Ant Gather (8 apples, 8 bombs in a 20×20 arena; table 1.10), with HRLfD-RbRS:
+# every key of `hrlfd train ant_gather`, literal values. Each key's doc and allowed range:
+# `hrlfd config ant_gather`. `algo` fills eta_adjacency, eta_reachability and shaping where they are null
+# (hrl0 | hrac | hrl_rs | rbrs).
+
+# run
+recipe: ant_gather
+algo: rbrs
+seed: 0
+frames: 5000000
+demo: null
+device: auto
+logger: wandb
+wandb_mode: offline
+project: hrlfd
+run_dir: null
+progress: true
+threads: 1
+num_envs: 4
+rollout_len: 50
+num_workers: 0
+max_steps: 500
+hidden: 300
+eval_every: 5000
+eval_episodes: 5
+checkpoint_every: 50000
+
+# hierarchy: k, the paper's three terms (η₂, η₁, λ), m, ε_k and the similarity kernel
+k: 10
+eta_adjacency: null
+eta_reachability: null
+shaping: null
+m: 10.0
+epsilon: 1.1
+sim_sigma_s: 1.0
+sim_sigma_g: 2.0
+sim_subgoal_weight: 2.0
+ctrl_lookahead_correction: true
+off_policy_correction: true
+adj_demo_trajectory: true
+
+# ψ, the adjacency network
+adj_retrain_frames: 50000
+adj_epochs: 25
+adj_lr: 0.0002
+adj_batch: 64
+adj_margin_pos: 1.0
+adj_margin_neg: 1.2
+
+# the manager (TD3, relative subgoals)
+man_lr_actor: 0.0001
+man_lr_critic: 0.001
+man_gamma: 0.99
+man_tau: 0.005
+man_batch: 128
+man_buffer: 200000
+man_noise: 1.0
+
+# the continuous family: protocol, MuJoCo threads, evaluation length, the kernel's action term
+protocol: null
+nthread: 1
+eval_max_steps: null
+sim_sigma_a: 15.0
+sim_use_actions: true
+
+# the manager's TD3 and HIRO's off-policy correction
+subgoal_scale: 10.0
+man_weight_decay: 0.0001
+man_policy_noise: 0.2
+man_noise_clip: 0.5
+man_rew_scale: 1.0
+man_updates_per_frame: 0.1
+man_candidates: 10
+correction_precision: float32
+
+# the controller (TD3 on (s̄, g))
+ctrl_lr_actor: 0.0001
+ctrl_lr_critic: 0.001
+ctrl_weight_decay: 0.0001
+ctrl_gamma: 0.95
+ctrl_tau: 0.005
+ctrl_batch: 128
+ctrl_buffer: 200000
+ctrl_noise: 1.0
+ctrl_policy_noise: 0.2
+ctrl_noise_clip: 0.5
+ctrl_rew_scale: 1.0
+ctrl_updates_per_frame: 1.0
+inner_dones: true
+time_limit_terminal: true
+learning_starts: 500
+
+# ψ's schedule and capacity, the networks' inputs, videos
+adj_first_frames: 0
+adj_capacity: 1500
+adj_max_pairs: null
+subgoal_input_norm: false
+ctrl_critic_layer_norm: false
+video: false
+video_camera: track

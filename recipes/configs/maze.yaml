@@ -1,0 +1,85 @@
+# The grid Maze (HRAC's discrete task) with HRLfD-RbRS: every key of `hrlfd train maze`, literal values.
+# Each key's doc and allowed range: `hrlfd config maze`. `algo` fills eta_adjacency, eta_reachability and
+# shaping where they are null (hrl0 | hrac | hrl_rs | rbrs).
+
+# run
+recipe: maze
+algo: rbrs
+seed: 0
+frames: 600000
+demo: maze_q4
+device: auto
+logger: wandb
+wandb_mode: offline
+project: hrlfd
+run_dir: null
+progress: true
+threads: 1
+num_envs: 4
+rollout_len: 50
+num_workers: 0
+max_steps: 200
+hidden: 300
+eval_every: 10000
+eval_episodes: 50
+checkpoint_every: 10000
+
+# hierarchy: k, the paper's three terms (η₂, η₁, λ), m, ε_k and the similarity kernel
+k: 10
+eta_adjacency: null
+eta_reachability: null
+shaping: null
+m: 3.0
+epsilon: 1.1
+sim_sigma_s: 1.0
+sim_sigma_g: 1.0
+sim_subgoal_weight: 2.0
+ctrl_lookahead_correction: true
+off_policy_correction: false
+adj_demo_trajectory: true
+
+# ψ, the adjacency network
+adj_retrain_frames: 50000
+adj_epochs: 25
+adj_lr: 0.0002
+adj_batch: 64
+adj_margin_pos: 1.0
+adj_margin_neg: 1.2
+
+# the manager (TD3)
+man_lr_actor: 0.0001
+man_lr_critic: 0.001
+man_gamma: 0.99
+man_tau: 0.001
+man_batch: 64
+man_buffer: 10000
+man_noise: 3.0
+
+# the discrete family: schedule, reachability readings, the A2C controller, ψ's pre-training, evaluation
+ctrl_layout: episode
+man_actor_schedule: hrac
+man_actor_delay: 2
+man_candidates: 20
+man_timeout_terminal: true
+man_updates_per_transition: 1.0
+correction_refresh: 5
+warmup_transitions: 5000
+# the reachability term's reading, picked on tuning seeds 0–4 (docs/results/README.md, the screen): exact grid
+# distances read bilinearly at the proposal (ours), to the demo states ahead of the agent, m = 3 (m: above)
+reach_form: actor
+reach_demo: ahead
+reach_window: 200
+reach_distance: bfs
+reach_walls_unreachable: false
+demo_append_goal: true
+ctrl_lr: 0.0001
+ctrl_gamma: 0.99
+ctrl_entropy: 0.01
+ctrl_updates_per_batch: 1
+ctrl_gae_lambda: 1.0
+ctrl_nstep: 0
+adj_init_frames: 50000
+adj_init_epochs: 50
+scaled_inputs: false
+ctrl_goal_offset: false
+eval_every_episodes: 0

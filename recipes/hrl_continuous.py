@@ -1,0 +1,430 @@
+"""Recipe: the continuous two-level agent (HRAC's, with HRLfD-RbRS's terms) on Ant Maze, Ant Gather and Meta-World
+door-open / drawer-open.
+
+HRAC's continuous agent (Zhang et al. 2020; algorithm.md §1, §2, §3, §8; :mod:`hrlfd.agents.continuous`): a TD3
+manager proposing relative subgoals every k steps, its k-step transitions relabelled by HIRO's off-policy
+correction (:mod:`hrlfd.modules.correction`), its actor carrying HRAC's adjacency hinge (η₂) and the paper's
+reachability hinge (η₁); a TD3 controller on (s̄, g) with the intrinsic reward −‖φ(s) + g − φ(s')‖ and the
+similarity shaping λF^D in its TD target; ψ on goal-space cells, retrained every ``adj_retrain_frames`` frames
+(HRAC's trajectory buffer). Both levels update as HRAC does per episode, spread over the collector batches at
+``ctrl_updates_per_frame`` and ``man_updates_per_frame``. What a task changes is its :class:`hrlfd.tasks.Task`.
+
+HRAC quirks (algorithm.md §1.11): the controller stores the subgoal it acted on (Q1); ``inner_dones`` ends
+bootstrapping at the last step of each segment (Q2); ``time_limit_terminal`` treats the time-out as terminal in
+both levels (Q3); the adjacency hinge is on from the first update with an untrained ψ (Q4).
+
+The tasks (values: ``recipes/configs/<task>.yaml``; the Meta-World ones per protocol, ``<task>_<protocol>.yaml``):
+
+* ``ant_maze``: HIRO's U-shaped maze; the manager sees (s, G), ±10 subgoals, evaluation at G = (0, 16), success
+  within 5 (the episode stops there);
+* ``ant_gather``: 8 apples, 8 bombs; the manager sees s only, reward Σ r_env, inner dones; the metric is the return;
+* ``door_open`` / ``drawer_open``: the hand's xyz, ±5 cm subgoals every 5 steps, success over 50 held-out
+  variations; ``protocol=paper`` (500 episodes of 25 steps, 50-step evaluations) or ``standard`` (500-step
+  episodes). Why their values differ from HRAC's (g/σ inputs, LayerNorm critics, 3 cm manager noise, an early ψ
+  round, m from the object's range, non-terminal time-outs): ``docs/results/continuous_design_notes.md``.
+
+HRL-RS / HRLfD-RbRS need ``demo=<path>`` (``hrlfd demo make <task> quality=3``). Run:
+``hrlfd train drawer_open algo=rbrs demo=drawer_open_q3.pt seed=0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import sys
+from pathlib import Path
+from time import perf_counter as _now
+
+import torch
+from tensordict import TensorDict
+from torchrl.envs import Compose, RewardSum, TransformedEnv
+
+from hrlfd.agents.continuous import (
+    ContinuousAgent,
+    ContinuousConfig,
+    adjacency_round_due,
+    make_agent,
+    make_buffers,
+    make_losses,
+    make_optimizers,
+    manager_update,
+    n_updates,
+)
+from hrlfd.checkpoint import (
+    collector_state,
+    env_runtime_state,
+    load_env_runtime_state,
+    rng_state,
+    set_rng_state,
+)
+from hrlfd.data.adjacency import AdjacencyGraph
+from hrlfd.data.buffers import flat_batches, high_level_transitions, low_level_transitions, segment_end_miss
+from hrlfd.evaluate import evaluate, load_run_agent
+from hrlfd.evaluate import evaluate_run as _evaluate_run
+from hrlfd.evaluate import rollout_run as _rollout_run
+from hrlfd.numerics import check_loss, check_params
+from hrlfd.run.logging import Means, progress_bar, system_row
+from hrlfd.tasks import task_of_env
+from hrlfd.training import controller_td3_step, resumed_collector, train_adjacency
+from hrlfd.training import make_collector as make_loop_collector
+from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
+
+#: The schema of all four tasks; the values come from the task's file: ``registry.build_config(name, overrides)``.
+Config = ContinuousConfig
+
+
+def make_env(cfg: ContinuousConfig, batch: int, seed: int, *, evaluate: bool = False) -> TransformedEnv:
+    """The task's batched env (on the CPU: MuJoCo) + the two-level transforms with relative subgoals."""
+    task = cfg.task
+    return TransformedEnv(
+        task.base_env(cfg, batch, seed, evaluate),
+        Compose(
+            SubgoalTransition(cfg.k, task.goal_dim, relative=True),
+            IntrinsicReward("distance", task.goal_dim, relative=True, scale=cfg.ctrl_rew_scale),
+            SegmentAggregator(
+                cfg.k, task.obs_dim, (task.action_dim,), goal_dim=task.goal_dim, action_dtype=torch.float32
+            ),
+            RewardSum(in_keys=["reward"]),
+        ),
+    )
+
+
+def make_collector(cfg: ContinuousConfig, env_fn, policy, total_frames: int, device: torch.device, seed: int):
+    """:func:`hrlfd.training.make_collector` with the recipe's batch; the env lives on the CPU (MuJoCo), so on
+    CUDA the policy runs and the batches are stored on the GPU."""
+    kwargs = (
+        {}
+        if device.type == "cpu"
+        else {"env_device": "cpu", "policy_device": device, "storing_device": device}
+    )
+    return make_loop_collector(
+        env_fn,
+        policy,
+        frames_per_batch=cfg.num_envs * cfg.rollout_len,
+        total_frames=total_frames,
+        num_workers=cfg.num_workers,
+        seed=seed,
+        **kwargs,
+    )
+
+
+class HRLContinuousRecipe:
+    """One run of a continuous task, by torchtune's recipe protocol: :meth:`setup`, :meth:`load_checkpoint`,
+    :meth:`train`, :meth:`save_checkpoint`, :meth:`cleanup` (driven by :func:`hrlfd.run.session.launch`).
+
+    Phases: ``main`` (collection, both levels' updates, ψ rounds, evaluations), ``done``. After every collector
+    batch the loop may checkpoint: networks and targets, optimizers, both replay buffers, the adjacency graph,
+    counters, RNG states, the collector's carrier and the envs' MuJoCo state, so a resumed single-process run
+    repeats the uninterrupted one.
+    """
+
+    def __init__(self, cfg: ContinuousConfig, run_dir: Path, device: torch.device, demo) -> None:
+        self.cfg, self.run_dir, self.device, self.demo = cfg, Path(run_dir), device, demo
+
+    # ------------------------------------------------------------------ the protocol
+    def setup(self) -> None:
+        cfg, device, demo = self.cfg, self.device, self.demo
+        self.task = task = cfg.task
+        self.agent: ContinuousAgent = make_agent(cfg, device)
+        self.losses = make_losses(cfg, self.agent, demo, device)
+        self.opts = make_optimizers(cfg, self.losses)
+        self.rbs = make_buffers(cfg, device)
+        self.graph = AdjacencyGraph(cfg.k, task.goal_dim, capacity=cfg.adj_capacity)
+        if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
+            self.graph.add_trajectory(self.cells(demo.states))
+        self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + task.eval_seed_offset, evaluate=True)
+        self.means, self.phase, self.frames = Means(), "main", 0
+        self.next_eval, self.last_eval = cfg.eval_every, None
+        self.wall_before, self.t0, self.bar, self.saved_collector = 0.0, _now(), None, None
+
+    def buffers(self) -> dict:
+        return self.rbs
+
+    def modules(self) -> dict[str, torch.nn.Module]:
+        return {
+            "manager_loss": self.losses.manager,
+            "controller_loss": self.losses.controller,
+            "adjacency_network": self.agent.psi,
+            "policy": self.agent.policy,
+        }
+
+    def state_dict(self, collector=None) -> dict:
+        """Everything a resume needs: networks, optimizers, graph, counters, RNG, the collector's carrier."""
+        return {
+            "recipe": self.cfg.recipe,
+            "config": dataclasses.asdict(self.cfg),
+            "phase": self.phase,
+            "frames": self.frames,
+            "next_eval": self.next_eval,
+            "next_checkpoint": self.checkpointer.next_at,
+            "wall_s": self.wall_s(),
+            "modules": {k: m.state_dict() for k, m in self.modules().items()},
+            "optimizers": {k: o.state_dict() for k, o in self.opts.items()},
+            "graph": self.graph.state_dict(),
+            "means": self.means.state_dict(),
+            "last_eval": self.last_eval,
+            "eval_env": env_runtime_state(self.eval_env),
+            "collector": None if collector is None else {**collector_state(collector), "rng": rng_state()},
+            "rng": rng_state(),
+        }
+
+    def load_checkpoint(self, state: dict) -> None:
+        for k, m in self.modules().items():
+            m.load_state_dict(state["modules"][k])
+        for k, o in self.opts.items():
+            o.load_state_dict(state["optimizers"][k])
+        self.graph.load_state_dict(state["graph"])
+        self.means.load_state_dict(state["means"])
+        self.phase, self.frames, self.next_eval = state["phase"], state["frames"], state["next_eval"]
+        self.wall_before, self.last_eval = state["wall_s"], state["last_eval"]
+        load_env_runtime_state(self.eval_env, state["eval_env"])
+        set_rng_state(state["rng"])
+        self.saved_collector, self.t0 = state["collector"], _now()
+
+    def save_checkpoint(self, collector=None) -> None:
+        self.checkpointer.save(self.frames, self._checked_state(collector), self.buffers())
+
+    def extend(self, state: dict) -> None:
+        """A finished run goes on learning for more frames; its episodes start afresh on new env seeds."""
+        state["phase"], state["collector"] = "main", {"exact": False}
+
+    def train(self) -> None:
+        cfg = self.cfg
+        self.bar = progress_bar(cfg, self.frames)
+        saved, self.saved_collector = self.saved_collector, None
+        try:
+            if self.checkpointer.last_frames is None:
+                self.save_checkpoint()  # frame 0: a resume target from the start
+            if self.phase == "main":
+                if self.frames < cfg.frames:
+                    collector = self._collector(saved)
+                    for batch in collector:
+                        self._batch(batch)
+                        self._boundary(collector)
+                        collector.update_policy_weights_()
+                    collector.shutdown()
+                if self.last_eval is None or self.frames > self.next_eval - cfg.eval_every:
+                    self._evaluate()
+                self.phase = "done"
+                self.checkpointer.final(self.frames, self._checked_state(None), self.buffers())
+        finally:
+            if self.bar is not None:
+                self.bar.close()
+
+    def cleanup(self) -> None:
+        """The run's artefacts: the last evaluation's paths and the learning curve."""
+        from hrlfd.plots import plot_single_curve
+
+        torch.save(self.last_eval, self.run_dir / "eval_paths.pt")
+        plot_single_curve(self.run_dir)
+
+    # ------------------------------------------------------------------ the loop's pieces
+    def wall_s(self) -> float:
+        return self.wall_before + _now() - self.t0
+
+    def cells(self, states: torch.Tensor) -> torch.Tensor:
+        """φ(s) / cell_size: the adjacency graph's coordinates (Ant: x, y as they are)."""
+        phi = states[..., : self.task.goal_dim]
+        return phi if self.task.cell_size == 1.0 else phi / self.task.cell_size
+
+    def _boundary(self, collector) -> None:
+        self.checkpointer.boundary(self.frames, collector, self._checked_state, self.buffers())
+
+    def _checked_state(self, collector) -> dict:
+        check_params(self.modules(), f"frame {self.frames} (checkpoint)")
+        return self.state_dict(collector)
+
+    def _collector(self, saved: dict | None):
+        """The run's collector; ``saved`` continues the one of a checkpoint (exactly in this process; with
+        workers the in-flight episodes restart on fresh env seeds)."""
+        cfg = self.cfg
+
+        def build(total: int, seed: int):
+            env_fn = functools.partial(make_env, cfg, cfg.num_envs, seed)
+            return make_collector(cfg, env_fn, self.agent.policy, total, self.device, seed)
+
+        return resumed_collector(build, cfg.frames, cfg.seed, self.frames, saved)
+
+    def _batch(self, batch: TensorDict) -> None:
+        cfg = self.cfg
+        batch = flat_batches(batch).to(self.device)
+        before = self.frames
+        self.frames += batch.numel()
+        if self.bar is not None:
+            self.bar.update(batch.numel())
+        self._store(batch)
+        where = f"frame {self.frames}"
+        for _ in range(n_updates(before, self.frames, cfg.learning_starts, cfg.ctrl_updates_per_frame)):
+            sample = self.rbs["ll_buffer"].sample()
+            self.means.add(
+                controller_td3_step(
+                    self.losses, self.opts, sample, cfg.ctrl_tau, f"{where} (controller update)"
+                )
+            )
+        if len(self.rbs["hl_buffer"]):
+            for _ in range(n_updates(before, self.frames, cfg.learning_starts, cfg.man_updates_per_frame)):
+                sample = self.rbs["hl_buffer"].sample()
+                self.means.add(
+                    manager_update(self.losses, self.opts, sample, cfg, f"{where} (manager update)")
+                )
+        if adjacency_round_due(cfg, before, self.frames, self.graph.states_since_training):
+            self._train_adjacency(where)
+        if self.frames >= self.next_eval:
+            self._evaluate()
+            while self.next_eval <= self.frames:
+                self.next_eval += cfg.eval_every
+
+    def _store(self, batch: TensorDict) -> None:
+        """A batch's states into the graph, its steps and segments into the buffers, its episode returns and
+        segment misses into the means."""
+        cfg = self.cfg
+        self.graph.add_batch(self.cells(batch["next", "observation"]), batch["collector", "traj_ids"])
+        self.rbs["ll_buffer"].extend(low_level_transitions(batch))
+        hl = high_level_transitions(batch, reward_scale=cfg.man_rew_scale, goal_key=self.task.goal_key)
+        if hl.numel():
+            self.rbs["hl_buffer"].extend(hl)
+        done = batch["next", "done"].squeeze(-1)
+        if done.any():
+            self.means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
+        miss = segment_end_miss(batch, cfg.ctrl_rew_scale)
+        if miss.numel():
+            self.means.add({"subgoal_miss": miss.mean().item()})
+
+    def _train_adjacency(self, where: str) -> None:
+        """A ψ round on ``adj_max_pairs`` labelled cell pairs per epoch (null: all); none while fewer than two
+        cells were visited (no pair to learn from)."""
+        cfg = self.cfg
+        if len(self.graph) < 2:
+            self.graph.states_since_training = 0
+            return
+        loss = train_adjacency(
+            self.losses,
+            self.opts["adjacency"],
+            self.graph,
+            cfg.adj_epochs,
+            cfg.adj_batch,
+            self.device,
+            max_pairs=cfg.adj_max_pairs,
+        )
+        self.means.add({"loss_adjacency": check_loss("loss_adjacency", loss, f"{where} (ψ training)")})
+
+    def _evaluate(self) -> None:
+        cfg, task = self.cfg, self.task
+        check_params(self.modules(), f"frame {self.frames} (evaluation)")
+        res = evaluate(self.eval_env, self.agent.eval_policy, cfg.eval_steps, goal_dim=task.goal_dim)
+        wall = self.wall_s()
+        nan = float("nan")  # Gather: the metric is the return
+        success, success_steps = (res.success, res.success_steps) if task.has_success else (nan, nan)
+        self.logger.log(
+            {
+                "frames": self.frames,
+                "wall_s": wall,
+                "eval_reward": res.reward,
+                "eval_success": success,
+                "eval_steps": res.steps,
+                "eval_success_steps": success_steps,
+                "adjacency_cells": len(self.graph),
+                "ll_buffer": len(self.rbs["ll_buffer"]),
+                "hl_buffer": len(self.rbs["hl_buffer"]),
+                **self.means.pop(),
+            }
+        )
+        self.logger.log_system(system_row(self.frames, wall, self.checkpointer.info))
+        if cfg.video:
+            self.record_video()
+        self.last_eval = {"paths": res.paths, "mask": res.mask}
+        if self.bar is not None:
+            self.bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{self.frames / wall:.0f}")
+
+    def record_video(self) -> None:
+        """One evaluation episode (the evaluation env's seed), rendered: ``videos/eval_<frames>.gif`` + W&B."""
+        from hrlfd.video import record_episode, save_gif
+
+        cfg, task = self.cfg, self.task
+        env = make_env(cfg, 1, cfg.seed + task.eval_seed_offset, evaluate=True)
+        frames = task.video_frames(env, cfg)
+        try:
+            video, ret, reached = record_episode(env, self.agent.eval_policy, cfg.eval_steps, frames)
+        finally:
+            frames.close()
+            env.close()
+        path = save_gif(video, self.run_dir / "videos" / f"eval_{self.frames:09d}.gif")
+        self.logger.log_video(path, self.frames, caption=f"return {ret:.2f}, success {reached}")
+
+
+# ---------------------------------------------------------------------------------------------- entry points
+def train(cfg: ContinuousConfig, resume: bool = False) -> Path:
+    """Train one agent; returns the run directory (config, metrics.csv, system.csv, checkpoint, curve.png).
+
+    ``resume=True`` continues the run in ``cfg.run_dir`` from its latest checkpoint; a finished run is extended
+    when ``cfg.frames`` asks for more.
+    """
+    from hrlfd.run.session import launch
+
+    demo_source = cfg.demo if cfg.uses_demo else None
+    return launch(HRLContinuousRecipe, cfg, resume, functools.partial(load_task_demo, cfg), demo_source)
+
+
+def load_task_demo(cfg: ContinuousConfig, path):
+    """The demonstration at ``path``, validated for ``cfg``'s task (its validators registered first)."""
+    from hrlfd.data.demo import load_demo
+
+    cfg.task.register_validators()
+    return load_demo(path, env_id=cfg.task.env_id)
+
+
+def make_eval_env(cfg: ContinuousConfig, episodes: int, seed: int | None):
+    """The evaluation env of a run's checkpoint: ``episodes`` envs seeded ``seed`` (default: the run's)."""
+    seed = (cfg.seed + cfg.task.eval_seed_offset) if seed is None else seed
+    return make_env(cfg, episodes, seed, evaluate=True), seed
+
+
+def eval_steps(cfg: ContinuousConfig) -> int:
+    return cfg.eval_steps
+
+
+def rollout_info(cfg: ContinuousConfig) -> dict:
+    """What ``hrlfd eval`` and ``hrlfd demo extract`` read of this family (see :mod:`hrlfd.evaluate`)."""
+    task = cfg.task
+    return {
+        "env_id": task.env_id,
+        "subgoal_kind": "relative",
+        "has_success": task.has_success,
+        "goal_dim": task.goal_dim,
+    }
+
+
+#: The agent's ψ (its weights are the checkpoint's ``adjacency_network``).
+PSI_ATTR = "psi"
+
+
+def load_agent(run_dir: Path, device="cpu") -> tuple[ContinuousConfig, ContinuousAgent]:
+    """Rebuild the agent of a run from its latest checkpoint (used by ``hrlfd eval``)."""
+    return load_run_agent(sys.modules[__name__], run_dir, device)
+
+
+def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
+    """HRAC's evaluation of a run's checkpoint: success rate (Ant Maze at (0, 16), Meta-World) and return."""
+    return _evaluate_run(sys.modules[__name__], run_dir, episodes, seed)
+
+
+def rollout_run(run_dir: Path, episodes: int = 50, seed: int | None = None):
+    """``episodes`` evaluation episodes of a run's checkpoint, whole (``hrlfd demo extract``); the task's demo
+    checks are registered, so the extracted demo is validated like every other."""
+    td, info = _rollout_run(sys.modules[__name__], run_dir, episodes, seed)
+    task_of_env(info.env_id).register_validators()
+    return td, info
+
+
+__all__ = [
+    "Config",
+    "ContinuousConfig",
+    "HRLContinuousRecipe",
+    "evaluate_run",
+    "load_agent",
+    "make_agent",
+    "make_env",
+    "make_losses",
+    "rollout_run",
+    "train",
+]

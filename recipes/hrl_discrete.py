@@ -1,0 +1,448 @@
+"""Recipe: the discrete two-level agent (HRAC's, with HRLfD-RbRS's terms) on the 13×17 grid Maze.
+
+HRAC's discrete agent (Zhang et al. 2020, github.com/trzhang0116/HRAC, ``discrete/``): a TD3 manager proposing
+absolute (row, col) subgoals every k steps, explored with Gaussian noise filtered by the adjacency network ψ; an
+A2C controller rewarded 1 for reaching its subgoal, trained on k-segment-truncated returns; ψ pre-trained on
+exploration frames and retrained as new states arrive. HRLfD-RbRS (Gao et al. 2024) adds the reachability term
+η₁·H(d, m) to the manager (:mod:`hrlfd.losses.reachability`) and the similarity shaping λF to the controller
+(:mod:`hrlfd.losses.controller`). Values: ``recipes/configs/maze.yaml``.
+
+Run: ``hrlfd train maze algo=rbrs demo=maze_q4 seed=0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import sys
+from pathlib import Path
+from typing import ClassVar
+
+import torch
+from tensordict import TensorDict
+from torchrl import timeit
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
+
+from hrlfd.agents.discrete import DiscreteAgent, DiscreteConfig, make_agent, make_losses, make_optimizers
+from hrlfd.checkpoint import env_runtime_state, load_env_runtime_state, rng_state, set_rng_state
+from hrlfd.data.adjacency import AdjacencyGraph
+from hrlfd.data.buffers import flat_batches, high_level_transitions
+from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, adjacency_accuracy, free_cells
+from hrlfd.evaluate import evaluate, load_run_agent
+from hrlfd.evaluate import evaluate_run as _evaluate_run
+from hrlfd.evaluate import rollout_run as _rollout_run
+from hrlfd.modules.correction import CellSubgoalCorrection
+from hrlfd.numerics import check_loss, check_params
+from hrlfd.run.logging import Means, phase_times, progress_bar, system_row, timed_batches
+from hrlfd.training import (
+    controller_a2c_step,
+    correct_subgoals,
+    make_collector,
+    manager_td3_step,
+    resumed_collector,
+    train_adjacency,
+)
+from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
+
+_ = "???"
+CONFIG_DIR = Path(__file__).parent / "configs"
+
+
+@dataclasses.dataclass
+class Config(DiscreteConfig):
+    """The Maze recipe's config: the discrete family's keys with the values of ``configs/maze.yaml``."""
+
+    CONFIG_FILE: ClassVar[Path] = CONFIG_DIR / "maze.yaml"
+
+
+def make_env(
+    cfg: DiscreteConfig, batch: int, seed: int, *, pretrain: bool = False, device="cpu"
+) -> TransformedEnv:
+    """Batched Maze + the two-level transforms (subgoal transition, intrinsic reward, segment aggregation)."""
+    base = MazeEnv(
+        (batch,),
+        max_steps=cfg.max_steps,
+        pure_exploration=pretrain,
+        random_start=pretrain,
+        seed=seed,
+        device=device,
+    )
+    return TransformedEnv(
+        base,
+        Compose(
+            SubgoalTransition(cfg.k, 2, relative=False),
+            IntrinsicReward("reached", 2, relative=False),
+            SegmentAggregator(cfg.k, 2, (), action_dtype=torch.int64),
+            RewardSum(in_keys=["reward"]),
+            StepCounter(),
+        ),
+    )
+
+
+class HRLDiscreteRecipe:
+    """One Maze run, by torchtune's recipe protocol: :meth:`setup`, :meth:`load_checkpoint`, :meth:`train`,
+    :meth:`save_checkpoint`, :meth:`cleanup` (driven by :func:`hrlfd.run.launch`).
+
+    Phases: ``pretrain`` (exploration with uniform subgoals and random starts; then ψ is trained), ``main``
+    (warm-up, then manager TD3 and controller A2C updates, ψ rounds, evaluations), ``done``. The whole state fits
+    in a checkpoint written after any collector batch, so a resumed single-process run repeats the
+    uninterrupted one.
+    """
+
+    def __init__(self, cfg: DiscreteConfig, run_dir: Path, device: torch.device, demo) -> None:
+        self.cfg, self.run_dir, self.device, self.demo = cfg, Path(run_dir), device, demo
+
+    # ------------------------------------------------------------------ the protocol
+    def setup(self) -> None:
+        cfg, device = self.cfg, self.device
+        self.agent: DiscreteAgent = make_agent(cfg, device)
+        self.losses = make_losses(cfg, self.agent, self.demo, device)
+        self.opts = make_optimizers(cfg, self.losses)
+        self.hl_rb = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
+        )
+        self.correction = None
+        if cfg.off_policy_correction:
+            cells = free_cells().to(device)
+            self.correction = CellSubgoalCorrection(
+                self.agent.ctrl_net, cells, MAZE_SHAPE, cfg.correction_refresh
+            )
+        self.graph = AdjacencyGraph(cfg.k)
+        if self.demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
+            self.graph.add_trajectory(self.demo.states[:, :2])
+        self.eval_env = make_env(cfg, cfg.eval_episodes, cfg.seed + 100, device=device)
+        self.means, self.phase, self.frames, self.phase_start = Means(), "pretrain", 0, 0
+        self.next_eval, self.n_man_updates, self.episodes_since_eval = cfg.eval_every, 0, 0
+        self.last_eval: dict | None = None
+        self.visits: list[tuple[int, torch.Tensor]] = []  # (frames, visit counts) at every evaluation
+        self.wall_before, self.t0, self.bar, self.saved_collector = 0.0, _now(), None, None
+
+    def buffers(self) -> dict[str, TensorDictReplayBuffer]:
+        return {"hl_buffer": self.hl_rb}
+
+    def modules(self) -> dict[str, torch.nn.Module]:
+        return {
+            "manager_loss": self.losses.manager,
+            "controller_loss": self.losses.controller,
+            "adjacency_network": self.agent.psi,
+            "policy": self.agent.policy,
+        }
+
+    def state_dict(self, collector=None) -> dict:
+        """Everything a resume needs: networks, optimizers, graph, counters, RNG, the collector's carrier."""
+        from hrlfd.checkpoint import collector_state
+
+        return {
+            "recipe": self.cfg.recipe,
+            "config": _asdict(self.cfg),
+            "phase": self.phase,
+            "frames": self.frames,
+            "next_eval": self.next_eval,
+            "next_checkpoint": self.checkpointer.next_at,
+            "wall_s": self.wall_s(),
+            "modules": {k: m.state_dict() for k, m in self.modules().items()},
+            "optimizers": {k: o.state_dict() for k, o in self.opts.items()},
+            "graph": self.graph.state_dict(),
+            "means": self.means.state_dict(),
+            "last_eval": self.last_eval,
+            "eval_env": env_runtime_state(self.eval_env),
+            "collector": None if collector is None else {**collector_state(collector), "rng": rng_state()},
+            "phase_start": self.phase_start,
+            "n_man_updates": self.n_man_updates,
+            "episodes_since_eval": self.episodes_since_eval,
+            "visits": self.visits,
+            "correction": None if self.correction is None else self.correction.state_dict(),
+            "rng": rng_state(),
+        }
+
+    def load_checkpoint(self, state: dict) -> None:
+        for k, m in self.modules().items():
+            m.load_state_dict(state["modules"][k])
+        for k, o in self.opts.items():
+            o.load_state_dict(state["optimizers"][k])
+        self.graph.load_state_dict(state["graph"])
+        self.means.load_state_dict(state["means"])
+        self.phase, self.frames, self.phase_start = state["phase"], state["frames"], state["phase_start"]
+        self.next_eval, self.wall_before, self.last_eval = (
+            state["next_eval"],
+            state["wall_s"],
+            state["last_eval"],
+        )
+        self.n_man_updates, self.episodes_since_eval = state["n_man_updates"], state["episodes_since_eval"]
+        if self.correction is not None:
+            self.correction.load_state_dict(state["correction"])
+        self.visits = [(int(at), counts) for at, counts in state["visits"]]
+        load_env_runtime_state(self.eval_env, state["eval_env"])
+        set_rng_state(state["rng"])
+        self.saved_collector, self.t0 = state["collector"], _now()
+
+    def save_checkpoint(self, collector=None) -> None:
+        check_params(self.modules(), f"frame {self.frames} (checkpoint)")
+        self.checkpointer.save(self.frames, self.state_dict(collector), self.buffers())
+
+    def extend(self, state: dict) -> None:
+        """A finished run goes on learning for more frames; its episodes start afresh on new env seeds."""
+        state["phase"], state["collector"] = "main", {"exact": False}
+
+    def train(self) -> None:
+        cfg, agent = self.cfg, self.agent
+        self.bar = progress_bar(cfg, self.frames)
+        saved, self.saved_collector = self.saved_collector, None
+        try:
+            if self.checkpointer.last_frames is None:
+                self.save_checkpoint()  # frame 0: a resume target and a last good state from the start
+            if self.phase == "pretrain":
+                pre_frames = min(cfg.adj_init_frames, cfg.frames)
+                if pre_frames > 0:
+                    if saved is None:
+                        agent.gate.set_mode("uniform")
+                    collector = self._collector(True, pre_frames, cfg.seed + 200, saved)
+                    saved = None
+                    for batch in timed_batches(collector):
+                        self._pretrain_batch(batch)
+                        self._boundary(collector)
+                    collector.shutdown()
+                    self._train_adjacency(cfg.adj_init_epochs)
+                self.phase, self.phase_start = "main", self.frames
+                agent.gate.set_mode("uniform" if cfg.warmup_transitions > 0 else "noisy")
+                self._boundary(None)  # between the phases nothing is in flight
+            if self.phase == "main":
+                if cfg.frames - self.phase_start > 0:
+                    collector = self._collector(False, cfg.frames - self.phase_start, cfg.seed, saved)
+                    for batch in timed_batches(collector):
+                        self._main_batch(batch)
+                        self._boundary(collector)
+                        collector.update_policy_weights_()
+                    collector.shutdown()
+                if self.last_eval is None or self.frames > self.next_eval - cfg.eval_every:
+                    self._evaluate()
+                self.phase = "done"
+                check_params(self.modules(), f"frame {self.frames} (checkpoint)")
+                self.checkpointer.final(self.frames, self.state_dict(), self.buffers())
+        finally:
+            if self.bar is not None:
+                self.bar.close()
+
+    def cleanup(self) -> None:
+        """The run's artefacts: visit counts at 0, ½ and all of the run, the last evaluation's paths, the curve."""
+        from hrlfd.plots import plot_single_curve
+
+        marks = [0.0, 0.5, 1.0]
+        picked = [min(self.visits, key=lambda v: abs(v[0] / self.cfg.frames - f))[1] for f in marks]
+        torch.save({"fractions": marks, "counts": torch.stack(picked)}, self.run_dir / "visits.pt")
+        torch.save(self.last_eval, self.run_dir / "eval_paths.pt")
+        plot_single_curve(self.run_dir)
+
+    # ------------------------------------------------------------------ the loop's pieces
+    def wall_s(self) -> float:
+        return self.wall_before + _now() - self.t0
+
+    def _boundary(self, collector) -> None:
+        with timeit("checkpoint"):
+            self.checkpointer.boundary(self.frames, collector, self._checked_state, self.buffers())
+
+    def _checked_state(self, collector) -> dict:
+        check_params(self.modules(), f"frame {self.frames} (checkpoint)")
+        return self.state_dict(collector)
+
+    def _collector(self, pretrain: bool, total: int, seed: int, saved: dict | None):
+        """The phase's TorchRL collector; ``saved`` continues the one of a checkpoint."""
+        cfg = self.cfg
+
+        def build(total: int, seed: int):
+            env_fn = functools.partial(
+                make_env, cfg, cfg.num_envs, seed, pretrain=pretrain, device=self.device
+            )
+            return make_collector(
+                env_fn,
+                self.agent.policy,
+                frames_per_batch=cfg.frames_per_batch,
+                total_frames=total,
+                num_workers=cfg.num_workers,
+                seed=seed,
+            )
+
+        return resumed_collector(build, total, seed, self.frames - self.phase_start, saved)
+
+    def _pretrain_batch(self, batch: TensorDict) -> None:
+        batch = flat_batches(batch)
+        self.frames += batch.numel()
+        self.graph.add_batch(batch["next", "observation"], batch["collector", "traj_ids"])
+        _advance(self.bar, batch.numel())
+
+    def _main_batch(self, batch: TensorDict) -> None:
+        cfg = self.cfg
+        batch = flat_batches(batch).to(self.device)
+        self.frames += batch.numel()
+        _advance(self.bar, batch.numel())
+        self.graph.add_batch(batch["next", "observation"], batch["collector", "traj_ids"])
+        hl = high_level_transitions(batch, timeout_terminal=cfg.man_timeout_terminal, start_step=True)
+        if hl.numel():
+            self.hl_rb.extend(hl)
+        done = batch["next", "done"].squeeze(-1)
+        if done.any():
+            self.means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
+        if len(self.hl_rb) >= max(cfg.warmup_transitions, 1):
+            self.agent.gate.set_mode("noisy")
+            with timeit("update"):
+                self._updates(batch, hl.numel(), f"frame {self.frames}")
+        if cfg.adj_retrain_frames > 0 and self.graph.states_since_training >= cfg.adj_retrain_frames:
+            with timeit("adjacency"):
+                self._train_adjacency(cfg.adj_epochs)
+        if cfg.eval_every_episodes > 0:
+            self.episodes_since_eval += int(done.sum())
+            if self.episodes_since_eval >= cfg.eval_every_episodes:
+                self._evaluate()
+                self.episodes_since_eval %= cfg.eval_every_episodes
+                self.next_eval = self.frames + cfg.eval_every
+        elif self.frames >= self.next_eval:
+            self._evaluate()
+            while self.next_eval <= self.frames:
+                self.next_eval += cfg.eval_every
+
+    def _updates(self, batch: TensorDict, n_segments: int, where: str) -> None:
+        """A2C on the controller, then the manager's iterations for the segments that batch closed; with
+        ``ctrl_layout=episode`` per env row (HRAC: one update per episode, then its manager updates)."""
+        cfg = self.cfg
+        if cfg.ctrl_layout == "episode":
+            counts = batch["next", "replan"].squeeze(-1).sum(-1).tolist()
+            parts = [(batch[i : i + 1], n) for i, n in enumerate(counts)]
+        else:
+            parts = [(batch, n_segments)]
+        for part, n in parts:
+            for _ in range(cfg.ctrl_updates_per_batch):
+                self.means.add(
+                    controller_a2c_step(self.losses, self.opts, part, f"{where} (controller update)")
+                )
+            if self.correction is not None:
+                self.correction.controller_updated(cfg.ctrl_updates_per_batch)
+            for _ in range(round(n * cfg.man_updates_per_transition)):
+                self._manager_iteration(where)
+
+    def _manager_iteration(self, where: str) -> None:
+        """One TD3 iteration of the manager on a fresh sample, with the actor schedule of the config."""
+        cfg = self.cfg
+        self.n_man_updates += 1
+        sample = self.hl_rb.sample()
+        if self.correction is not None:
+            self.means.add({"correction_kept_stored": correct_subgoals(self.correction, sample)})
+        if cfg.man_actor_schedule == "hrac":  # HRAC: −Q on iterations 0, d, 2d, …; the hinges on all
+            q_weight = 1.0 if (self.n_man_updates - 1) % cfg.man_actor_delay == 0 else 0.0
+        else:
+            q_weight = 1.0 if self.n_man_updates % cfg.man_actor_delay == 0 else None
+        where = f"{where} (manager update {self.n_man_updates})"
+        self.means.add(manager_td3_step(self.losses, self.opts, sample, q_weight, cfg.man_tau, where))
+
+    def _train_adjacency(self, epochs: int) -> None:
+        cfg = self.cfg
+        loss = train_adjacency(
+            self.losses, self.opts["adjacency"], self.graph, epochs, cfg.adj_batch, self.device
+        )
+        self.means.add(
+            {"loss_adjacency": check_loss("loss_adjacency", loss, f"frame {self.frames} (ψ training)")}
+        )
+
+    def _evaluate(self) -> None:
+        cfg, agent = self.cfg, self.agent
+        check_params(self.modules(), f"frame {self.frames} (evaluation)")
+        with timeit("eval"):
+            res = evaluate(self.eval_env, agent.eval_policy, cfg.max_steps)
+        wall = self.wall_s()
+        self.logger.log(
+            {
+                "frames": self.frames,
+                "wall_s": wall,
+                "eval_reward": res.reward,
+                "eval_success": res.success,
+                "eval_steps": res.steps,
+                "eval_success_steps": res.success_steps,
+                "adjacency_accuracy": adjacency_accuracy(agent.psi, cfg.k, cfg.epsilon, self.device),
+                "adjacency_cells": len(self.graph),
+                "hl_buffer": len(self.hl_rb),
+                **self.means.pop(),
+            }
+        )
+        self.logger.log_system({**system_row(self.frames, wall, self.checkpointer.info), **phase_times()})
+        counts = torch.zeros(MAZE_SHAPE)
+        cells = res.paths[res.mask].round().long()
+        counts.index_put_((cells[:, 0], cells[:, 1]), torch.ones(len(cells)), accumulate=True)
+        self.visits.append((self.frames, counts))
+        self.last_eval = {"paths": res.paths, "mask": res.mask}
+        if self.bar is not None:
+            self.bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{self.frames / wall:.0f}")
+
+
+# ---------------------------------------------------------------------------------------------- entry points
+def train(cfg: DiscreteConfig, resume: bool = False) -> Path:
+    """Train one agent; returns the run directory (config, metrics.csv, checkpoint, W&B run, curve.png)."""
+    from hrlfd.run.session import launch
+
+    return launch(HRLDiscreteRecipe, cfg, resume, load_task_demo, cfg.demo)
+
+
+def load_task_demo(path) -> object:
+    from hrlfd.data.demo import load_demo
+
+    return load_demo(path, env_id=MAZE_ENV_ID)
+
+
+def make_eval_env(cfg: DiscreteConfig, episodes: int, seed: int | None):
+    """The evaluation env of a run's checkpoint: ``episodes`` mazes seeded ``seed`` (default: the run's)."""
+    seed = (cfg.seed + 100) if seed is None else seed
+    return make_env(cfg, episodes, seed), seed
+
+
+def eval_steps(cfg: DiscreteConfig) -> int:
+    return cfg.max_steps
+
+
+def rollout_info(cfg: DiscreteConfig) -> dict:
+    """What ``hrlfd eval`` and ``hrlfd demo extract`` read of this family (see :mod:`hrlfd.evaluate`)."""
+    return {"env_id": MAZE_ENV_ID, "subgoal_kind": "absolute", "has_success": True, "goal_dim": 2}
+
+
+#: The agent's ψ (its weights are the checkpoint's ``adjacency_network``).
+PSI_ATTR = "psi"
+
+
+def load_agent(run_dir: Path, device="cpu") -> tuple[DiscreteConfig, DiscreteAgent]:
+    """Rebuild the agent of a run from its latest checkpoint."""
+    return load_run_agent(sys.modules[__name__], run_dir, device)
+
+
+def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
+    return _evaluate_run(sys.modules[__name__], run_dir, episodes, seed)
+
+
+def rollout_run(run_dir: Path, episodes: int = 50, seed: int | None = None):
+    return _rollout_run(sys.modules[__name__], run_dir, episodes, seed)
+
+
+def _asdict(cfg) -> dict:
+    return dataclasses.asdict(cfg)
+
+
+def _now() -> float:
+    import time
+
+    return time.perf_counter()
+
+
+def _advance(bar, n: int) -> None:
+    if bar is not None:
+        bar.update(n)
+
+
+__all__ = [
+    "Config",
+    "DiscreteConfig",
+    "HRLDiscreteRecipe",
+    "evaluate_run",
+    "load_agent",
+    "make_agent",
+    "make_env",
+    "make_losses",
+    "rollout_run",
+    "train",
+]

@@ -1,0 +1,351 @@
+"""The continuous two-level agent (HRAC's Ant agent, with HRLfD-RbRS's terms) on every continuous task: its config
+keys, networks, losses, optimizers and replay buffers, built from a :class:`ContinuousConfig`, and how it learns
+(the update schedule, the manager's off-policy-corrected TD3 iteration).
+
+A TD3 manager proposing relative subgoals g ∈ [−σ, σ]^d every k steps (explored with Gaussian noise, with HRAC's
+adjacency hinge η₂ and the paper's reachability hinge η₁); a TD3 controller on (s̄, g), s̄ the state with the
+task's masked dims zeroed (Ant: x, y), with Gaussian exploration noise and the similarity shaping λF^D in its TD
+target; ψ, the adjacency network, on goal-space cells. What a task changes (env, widths, goal space, masking,
+cells) is its :class:`hrlfd.tasks.Task`. Built in a fixed order, so a seed gives the same initial weights every
+time. Why the Meta-World values differ from HRAC's, with the runs that showed it:
+``docs/results/continuous_design_notes.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.modules import AdditiveGaussianModule
+
+from hrlfd.config import (
+    AdjacencyConfig,
+    HierarchyConfig,
+    ManagerConfig,
+    RunConfig,
+    knob,
+    require,
+    validate_common,
+)
+from hrlfd.losses.adjacency import AdjacencyLoss
+from hrlfd.losses.controller_td3 import ControllerTD3Loss
+from hrlfd.losses.manager import ManagerLoss
+from hrlfd.modules.correction import off_policy_subgoal_correction
+from hrlfd.modules.hierarchical import ManagerStep
+from hrlfd.modules.masking import MaskedObservation
+from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
+from hrlfd.modules.similarity import SimilarityPotential
+from hrlfd.run.directory import DEVICES
+from hrlfd.run.logging import LOGGERS
+from hrlfd.tasks import TASK_NAMES, Task, get_task
+from hrlfd.training import adam, manager_td3_step
+
+_ = "???"
+
+
+@dataclass
+class ContinuousConfig(ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
+    """The continuous agent's keys: the shared sections (:mod:`hrlfd.config`) and the family's own. Keys a task's
+    file leaves null are derived by its task (:meth:`hrlfd.tasks.Task.resolve`); ``algo`` fills η₂, η₁, λ."""
+
+    #: What a key added after a run was saved means for that run: resuming or rebuilding it for evaluation fills
+    #: these into a saved config that lacks them, so an older run goes on as it was trained.
+    SAVED_DEFAULTS: ClassVar[dict[str, Any]] = {
+        "ctrl_critic_layer_norm": False,
+        "protocol": None,
+        "eval_max_steps": None,
+        "video": False,
+        "video_camera": "track",
+    }
+
+    protocol: str | None = knob(
+        _,
+        "Meta-World: paper (25-step episodes) | standard (500); picks the file; null on Ant",
+        choices=("paper", "standard"),
+    )
+    nthread: int = knob(_, "MuJoCo batch threads (the caller's included)", "at_least_one")
+    eval_max_steps: int | None = knob(_, "steps of an evaluation episode (null: max_steps)", "at_least_one")
+    sim_sigma_a: float = knob(_, "σ_a, the similarity kernel's width on the actions", "positive")
+    sim_use_actions: bool = knob(_, "false: Φ ignores actions (also when the demo has none)")
+    subgoal_scale: float | None = knob(
+        _, "σ: subgoals lie in [−σ, σ]^d (null: Meta-World's min(k · 1 cm, ½ workspace))", "positive"
+    )
+    man_weight_decay: float = knob(_, "weight decay of the manager's critics (HRAC)", "non_negative")
+    man_policy_noise: float | None = knob(
+        _, "TD3 target-smoothing noise of the manager (null: 0.02 σ)", "non_negative"
+    )
+    man_noise_clip: float | None = knob(_, "its clip (null: 0.05 σ)", "non_negative")
+    man_rew_scale: float = knob(_, "manager reward: scale · Σ r_env over the segment", "non_negative")
+    man_updates_per_frame: float = knob(
+        _, "manager iterations per frame (1 / train_manager_freq)", "non_negative"
+    )
+    man_candidates: int = knob(
+        _, "Gaussian candidates of the off-policy correction (+ stored g + Δ)", "non_negative"
+    )
+    correction_precision: str = knob(
+        _, "the candidates' controller forward (bfloat16: ≈4× faster)", choices=("float32", "bfloat16")
+    )
+    ctrl_lr_actor: float = knob(_, "controller actor's learning rate", "positive")
+    ctrl_lr_critic: float = knob(_, "controller critics' learning rate", "positive")
+    ctrl_weight_decay: float = knob(_, "weight decay of the controller's critics (HRAC)", "non_negative")
+    ctrl_gamma: float = knob(_, "the controller's discount", "unit_interval")
+    ctrl_tau: float = knob(_, "Polyak rate of the controller's target networks", "unit_interval")
+    ctrl_batch: int = knob(_, "controller batch", "at_least_one")
+    ctrl_buffer: int = knob(_, "low-level replay buffer capacity", "at_least_one")
+    ctrl_noise: float = knob(_, "std of the controller's exploration noise", "non_negative")
+    ctrl_policy_noise: float = knob(_, "TD3 target-smoothing noise of the controller", "non_negative")
+    ctrl_noise_clip: float = knob(_, "its clip", "non_negative")
+    ctrl_rew_scale: float = knob(_, "intrinsic reward −scale · ‖φ(s) + g − φ(s')‖", "non_negative")
+    ctrl_updates_per_frame: float = knob(_, "controller iterations per frame", "non_negative")
+    inner_dones: bool = knob(_, "the controller stops bootstrapping at each segment's end (HRAC's Gather)")
+    time_limit_terminal: bool = knob(_, "the time-out is terminal in both buffers (HRAC's Q3)")
+    learning_starts: int = knob(
+        _, "frames before the first update (HRAC: after the first episode)", "non_negative"
+    )
+    adj_first_frames: int = knob(
+        _, "> 0: an extra first ψ round once the run passes this frame (0: none, HRAC)", "non_negative"
+    )
+    adj_capacity: int = knob(_, "cells the adjacency graph holds (HRAC: 1500)", "at_least_one")
+    adj_max_pairs: int | None = knob(_, "pairs per ψ epoch (null: all of them, HRAC)", "at_least_one")
+    subgoal_input_norm: bool = knob(_, "networks read g/σ instead of g (false: raw, as HRAC)")
+    ctrl_critic_layer_norm: bool = knob(_, "LayerNorm in the controller's critics (false: HRAC's plain MLPs)")
+    video: bool = knob(_, "render one evaluation episode per evaluation (MUJOCO_GL=egl): a GIF + W&B")
+    video_camera: str = knob(
+        _,
+        "its camera: track (Ant: follows the torso) | free (MuJoCo's) | a model camera (Meta-World: corner, …)",
+    )
+
+    @property
+    def task(self) -> Task:
+        return get_task(self.recipe)
+
+    @property
+    def eval_steps(self) -> int:
+        """Length of an evaluation episode: ``eval_max_steps``, or the training horizon when null."""
+        return self.max_steps if self.eval_max_steps is None else self.eval_max_steps
+
+    def validate(self) -> None:
+        require(
+            self.recipe in TASK_NAMES,
+            f"unknown recipe {self.recipe!r}; expected one of {', '.join(TASK_NAMES)}",
+        )
+        self.task.resolve(self)
+        validate_common(self, LOGGERS, DEVICES)
+        if self.video:
+            from hrlfd.video import check_rendering
+
+            check_rendering()
+
+
+@dataclass
+class ContinuousAgent:
+    """The networks and the two hierarchical policies (training: noisy manager and controller; evaluation:
+    deterministic). ``psi`` is the adjacency network on cells; ``psi_goal`` is ψ on goal-space points
+    (ψ(φ / cell_size)) for the hinges, ``psi`` itself where cells are the goal space (Ant)."""
+
+    manager: TensorDictModule
+    man_critics: list[nn.Module]
+    ctrl_actor: MaskedObservation
+    ctrl_critics: list[MaskedObservation]
+    controller: TensorDictModule
+    psi: AdjacencyNetwork
+    psi_goal: nn.Module
+    gate: ManagerStep
+    policy: TensorDictSequential
+    eval_policy: TensorDictSequential
+    subgoal_scale: torch.Tensor
+
+
+@dataclass
+class ContinuousLosses:
+    manager: ManagerLoss
+    controller: ControllerTD3Loss
+    adjacency: AdjacencyLoss
+
+
+def make_agent(cfg: ContinuousConfig, device: torch.device) -> ContinuousAgent:
+    """Manager actor/critics, controller actor/critics (blind to the task's first ``n_masked`` dims), ψ and the
+    two hierarchical policies."""
+    task, h = cfg.task, cfg.hidden
+    d, n_act = task.goal_dim, task.action_dim
+    man_in = task.obs_dim + (d if task.goal_key else 0)
+    s = torch.full((d,), cfg.subgoal_scale)
+    a_max = torch.full((n_act,), float(task.action_limit))
+    manager = TensorDictModule(
+        ScaledSquash(mlp(man_in, d, h), -s, s, "tanh"), in_keys=task.manager_keys, out_keys=["action"]
+    )
+
+    def goal_input(net: nn.Module, index: int) -> nn.Module:
+        """The subgoal input at ``index`` as g/σ when ``subgoal_input_norm`` (Meta-World), raw as HRAC else."""
+        return ScaledInput(net, s, 1, first=index) if cfg.subgoal_input_norm else net
+
+    man_critics = [goal_input(mlp(man_in + d, 1, h), len(task.manager_keys)) for _ in range(2)]
+    masked = task.n_masked
+    ctrl_actor = MaskedObservation(
+        goal_input(ScaledSquash(mlp(task.obs_dim + d, n_act, h), -a_max, a_max, "tanh"), 1), masked
+    )
+    ctrl_critics = [
+        MaskedObservation(
+            goal_input(mlp(task.obs_dim + d + n_act, 1, h, layer_norm=cfg.ctrl_critic_layer_norm), 1), masked
+        )
+        for _ in range(2)
+    ]
+    controller = TensorDictModule(ctrl_actor, in_keys=["observation", "subgoal"], out_keys=["action"])
+    action_spec = Bounded(low=-a_max, high=a_max, shape=(n_act,))
+    noise = AdditiveGaussianModule(
+        action_spec, sigma_init=cfg.ctrl_noise, sigma_end=cfg.ctrl_noise, annealing_num_steps=1
+    )
+    gate = ManagerStep(manager, low=-s, high=s, relative=True, noise_std=cfg.man_noise, mode="noisy")
+    eval_gate = ManagerStep(manager, low=-s, high=s, relative=True, mode="deterministic")
+    psi = AdjacencyNetwork(d)
+    psi_goal = psi if task.cell_size == 1.0 else ScaledInput(psi, task.cell_size, 1)
+    agent = ContinuousAgent(
+        manager=manager,
+        man_critics=man_critics,
+        ctrl_actor=ctrl_actor,
+        ctrl_critics=ctrl_critics,
+        controller=controller,
+        psi=psi,
+        psi_goal=psi_goal,
+        gate=gate,
+        policy=TensorDictSequential(gate, controller, noise),
+        eval_policy=TensorDictSequential(eval_gate, controller),
+        subgoal_scale=s,
+    )
+    for mod in (manager, *man_critics, *ctrl_critics, controller, psi_goal, agent.policy, agent.eval_policy):
+        mod.to(device)
+    return agent
+
+
+def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> ContinuousLosses:
+    """The manager's TD3 with its two hinges, the controller's TD3 with the similarity shaping, ψ's contrastive
+    loss; ``time_limit_terminal`` makes both TD targets stop at a time-out."""
+    task, s = cfg.task, agent.subgoal_scale
+    man = ManagerLoss(
+        agent.manager.module,
+        agent.man_critics,
+        adjacency_network=agent.psi_goal,
+        demo_goals=None if demo is None or not cfg.eta_reachability else demo.states[:, : task.goal_dim],
+        eta_adjacency=cfg.eta_adjacency,
+        eta_reachability=cfg.eta_reachability,
+        epsilon=cfg.epsilon,
+        reach_c=cfg.m / cfg.k,
+        relative=True,
+        goal_dim=task.goal_dim,
+        input_keys=task.manager_keys,
+        action_low=-s,
+        action_high=s,
+        gamma=cfg.man_gamma,
+        policy_noise=cfg.man_policy_noise,
+        noise_clip=cfg.man_noise_clip,
+        loss_function="smooth_l1",
+    )
+    potential = None
+    if demo is not None and cfg.shaping > 0:
+        potential = SimilarityPotential(
+            demo.states,
+            demo.subgoals,
+            demo.actions if cfg.sim_use_actions else None,
+            sigma_s=cfg.sim_sigma_s,
+            sigma_g=cfg.sim_sigma_g,
+            sigma_a=cfg.sim_sigma_a,
+            subgoal_weight=cfg.sim_subgoal_weight,
+        )
+    a_max = torch.full((task.action_dim,), float(task.action_limit))
+    ctrl = ControllerTD3Loss(
+        agent.ctrl_actor,
+        agent.ctrl_critics,
+        potential=potential,
+        shaping_coef=cfg.shaping,
+        inner_dones=cfg.inner_dones,
+        lookahead_correction=cfg.ctrl_lookahead_correction,
+        action_low=-a_max,
+        action_high=a_max,
+        gamma=cfg.ctrl_gamma,
+        policy_noise=cfg.ctrl_policy_noise,
+        noise_clip=cfg.ctrl_noise_clip,
+        loss_function="smooth_l1",
+    )
+    if cfg.time_limit_terminal:
+        man.set_keys(terminated="done")
+        ctrl.set_keys(terminated="done")
+    adj = AdjacencyLoss(agent.psi, margin_pos=cfg.adj_margin_pos, margin_neg=cfg.adj_margin_neg)
+    return ContinuousLosses(manager=man.to(device), controller=ctrl.to(device), adjacency=adj)
+
+
+def make_optimizers(cfg: ContinuousConfig, losses: ContinuousLosses) -> dict[str, torch.optim.Optimizer]:
+    """Adam everywhere; weight decay on both levels' critics only (HRAC)."""
+    man, ctrl = losses.manager, losses.controller
+    return {
+        "man_actor": adam(man.actor_parameters(), lr=cfg.man_lr_actor),
+        "man_critic": adam(man.critic_parameters(), lr=cfg.man_lr_critic, weight_decay=cfg.man_weight_decay),
+        "ctrl_actor": adam(ctrl.actor_parameters(), lr=cfg.ctrl_lr_actor),
+        "ctrl_critic": adam(
+            ctrl.critic_parameters(), lr=cfg.ctrl_lr_critic, weight_decay=cfg.ctrl_weight_decay
+        ),
+        "adjacency": adam(losses.adjacency.parameters(), lr=cfg.adj_lr),
+    }
+
+
+def make_buffers(cfg: ContinuousConfig, device: torch.device) -> dict[str, TensorDictReplayBuffer]:
+    """Low-level (every step) and high-level (every segment) buffers, uniform sampling with replacement."""
+    return {
+        "ll_buffer": TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.ctrl_buffer, device=device), batch_size=cfg.ctrl_batch
+        ),
+        "hl_buffer": TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
+        ),
+    }
+
+
+def n_updates(frames_before: int, frames_after: int, start: int, rate: float) -> int:
+    """Updates owed for the frames (frames_before, frames_after] past ``start`` at ``rate`` per frame (exact in
+    frame counts, so a resumed run owes what the uninterrupted one did)."""
+    f0, f1 = max(frames_before - start, 0), max(frames_after - start, 0)
+    return math.floor(f1 * rate + 1e-9) - math.floor(f0 * rate + 1e-9)
+
+
+def adjacency_round_due(
+    cfg: ContinuousConfig, frames_before: int, frames_after: int, states_since: int
+) -> bool:
+    """Whether a ψ round follows the batch that took the run from ``frames_before`` to ``frames_after`` frames.
+
+    HRAC trains ψ whenever its trajectory buffer holds ``adj_retrain_frames`` new states (the hinges act through an
+    untrained ψ until then, Q4). ``adj_first_frames`` > 0 adds one round when the run first passes that frame, so
+    that the hinges see a trained ψ early; the count restarts there. Frame counts only, so a resumed run trains ψ
+    where the uninterrupted one did.
+    """
+    first = cfg.adj_first_frames
+    if first > 0 and frames_before < first <= frames_after:
+        return True
+    return cfg.adj_retrain_frames > 0 and states_since >= cfg.adj_retrain_frames
+
+
+def manager_update(losses, opts, batch: TensorDict, cfg: ContinuousConfig, where: str) -> dict[str, float]:
+    """One TD3 iteration of the manager on an off-policy-corrected batch (the corrected g is used by the critic)."""
+    kept = 1.0
+    if cfg.off_policy_correction:
+        g, idx = off_policy_subgoal_correction(
+            losses.controller.actor,
+            batch["action"],
+            batch["obs_seq"],
+            batch["action_seq"],
+            batch["length"],
+            batch["next", "observation"],
+            n_samples=cfg.man_candidates,
+            scale=cfg.subgoal_scale,
+            goal_dim=cfg.task.goal_dim,
+            precision=getattr(torch, cfg.correction_precision),
+        )
+        batch.set("action", g)
+        kept = float((idx == 0).float().mean())
+    out = manager_td3_step(losses, opts, batch, 1.0, cfg.man_tau, where)
+    out["correction_kept_stored"] = kept
+    return out

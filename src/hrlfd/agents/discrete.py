@@ -1,0 +1,255 @@
+"""The discrete two-level agent (HRAC's Maze agent, with HRLfD-RbRS's terms): its networks, losses and
+optimizers, built from a :class:`~hrlfd.recipes.hrl_discrete.DiscreteConfig`.
+
+A TD3 manager with sigmoid-squashed absolute (row, col) subgoals, explored by ψ-filtered noise
+(:class:`~hrlfd.modules.hierarchical.ManagerStep`); an A2C controller over 4 actions on (s, g); ψ, the
+adjacency network. Built in a fixed order, so a seed gives the same initial weights every time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import Bounded
+from torchrl.modules import ProbabilisticActor, ValueOperator
+
+from hrlfd.config import (
+    AdjacencyConfig,
+    HierarchyConfig,
+    ManagerConfig,
+    RunConfig,
+    knob,
+    require,
+    validate_common,
+)
+from hrlfd.data.demo import maze_reach_points
+from hrlfd.envs.maze import MAZE_SHAPE, cell_distance_table, wall_grid
+from hrlfd.losses import AdjacencyLoss, ControllerA2CLoss, ManagerLoss, ReachabilityTerm
+from hrlfd.modules.hierarchical import ManagerStep
+from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
+from hrlfd.modules.similarity import SimilarityPotential
+from hrlfd.run.directory import DEVICES
+from hrlfd.run.logging import LOGGERS
+from hrlfd.training import adam
+
+_ = "???"
+
+
+@dataclass
+class DiscreteConfig(ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
+    """The Maze agent's keys: the shared sections (:mod:`hrlfd.config`) and the discrete family's own."""
+
+    ctrl_layout: str = knob(
+        _, "episode: one A2C update per env's episode (HRAC) | batch", choices=("episode", "batch")
+    )
+    man_actor_schedule: str = knob(
+        _, "hrac: actor steps every iteration, −Q every man_actor_delay-th | td3", choices=("hrac", "td3")
+    )
+    man_actor_delay: int = knob(_, "TD3's policy delay", "at_least_one")
+    man_candidates: int = knob(_, "noisy subgoal candidates ψ filters when exploring (HRAC)", "non_negative")
+    man_timeout_terminal: bool = knob(_, "the time-out ends the manager's TD target (HRAC)")
+    man_updates_per_transition: float = knob(_, "manager iterations per stored segment", "non_negative")
+    correction_refresh: int = knob(
+        _, "controller updates between rebuilds of the correction's log π table", "at_least_one"
+    )
+    warmup_transitions: int = knob(
+        _, "uniform subgoals, no training, until the HL buffer holds this many", "non_negative"
+    )
+    reach_form: str = knob(
+        _, "actor: η₁H on the actor's proposal | reward: subtracted from r^h", choices=("actor", "reward")
+    )
+    reach_demo: str = knob(
+        _,
+        "demo states d runs over: all | time (|j − t| ≤ W) | ahead (j* … j* + W)",
+        choices=("all", "time", "ahead"),
+    )
+    reach_window: int = knob(_, "W, in demo steps", "non_negative")
+    reach_distance: str = knob(_, "d: psi, ψ's estimate | bfs, exact on the grid", choices=("psi", "bfs"))
+    reach_walls_unreachable: bool = knob(
+        _, "bfs: a wall subgoal is farther than any cell (else: as its neighbours)"
+    )
+    demo_append_goal: bool = knob(_, "an incomplete demo gets the goal appended to its states (paper §5.1)")
+    ctrl_lr: float = knob(_, "controller's learning rate", "positive")
+    ctrl_gamma: float = knob(_, "controller's discount", "unit_interval")
+    ctrl_entropy: float = knob(_, "entropy bonus", "non_negative")
+    ctrl_updates_per_batch: int = knob(
+        _, "A2C updates per batch (per env row with ctrl_layout=episode)", "at_least_one"
+    )
+    ctrl_gae_lambda: float = knob(
+        _, "1: Monte-Carlo segment returns (HRAC); < 1: GAE inside segments", "unit_interval"
+    )
+    ctrl_nstep: int = knob(_, "> 0: n-step targets inside segments instead of GAE", "non_negative")
+    adj_init_frames: int = knob(_, "exploration frames ψ is pre-trained on", "non_negative")
+    adj_init_epochs: int = knob(_, "epochs of ψ's pre-training", "non_negative")
+    scaled_inputs: bool = knob(_, "networks see coordinates / (grid size / 2) (HRAC: raw)")
+    ctrl_goal_offset: bool = knob(_, "the controller sees g − s instead of g (HRAC: g)")
+    eval_every_episodes: int = knob(
+        _, "> 0: evaluate every that many training episodes (HRAC: 50)", "non_negative"
+    )
+
+    @property
+    def frames_per_batch(self) -> int:
+        """num_envs · max_steps (``ctrl_layout=episode``) or num_envs · rollout_len (``batch``)."""
+        return self.num_envs * (self.max_steps if self.ctrl_layout == "episode" else self.rollout_len)
+
+    def validate(self) -> None:
+        validate_common(self, LOGGERS, DEVICES)
+        require(self.man_noise is not None, "man_noise must be set")
+        require(self.warmup_transitions <= self.man_buffer, "warmup_transitions cannot exceed man_buffer")
+
+
+@dataclass
+class DiscreteAgent:
+    """The networks and the two hierarchical policies (training: noisy manager; evaluation: deterministic)."""
+
+    ctrl_net: nn.Module
+    manager: TensorDictModule
+    man_critics: list[nn.Module]
+    controller: ProbabilisticActor
+    ctrl_critic: ValueOperator
+    psi: AdjacencyNetwork
+    gate: ManagerStep
+    policy: TensorDictSequential
+    eval_policy: TensorDictSequential
+    spec: Bounded
+
+
+@dataclass
+class DiscreteLosses:
+    manager: ManagerLoss
+    controller: ControllerA2CLoss
+    adjacency: AdjacencyLoss
+
+
+def make_agent(cfg, device: torch.device) -> DiscreteAgent:
+    """Manager actor/critics, controller actor/critic, adjacency network and the two hierarchical policies."""
+    low, high = torch.zeros(2), torch.tensor(MAZE_SHAPE, dtype=torch.float32)
+    h = cfg.hidden
+    scale = high / 2 if cfg.scaled_inputs else torch.ones(2)
+
+    def inputs(net: nn.Module, n_scaled: int, goal_offset: bool = False) -> nn.Module:
+        """HRAC's raw inputs unless the scaling or goal-offset options are on."""
+        if not (cfg.scaled_inputs or goal_offset):
+            return net
+        return ScaledInput(net, scale, n_scaled, goal_offset=goal_offset)
+
+    manager = TensorDictModule(
+        ScaledSquash(inputs(mlp(2, 2, h), 1), low, high, "sigmoid"), ["observation"], ["action"]
+    )
+    man_critics = [inputs(mlp(4, 1, h), 2) for _ in range(2)]
+    ctrl_net = inputs(mlp(4, 4, h), 2, cfg.ctrl_goal_offset)
+    ctrl_value = inputs(mlp(4, 1, h), 2, cfg.ctrl_goal_offset)
+    logits = TensorDictModule(ctrl_net, in_keys=["observation", "subgoal"], out_keys=["logits"])
+    controller = ProbabilisticActor(
+        logits,
+        in_keys=["logits"],
+        out_keys=["action"],
+        distribution_class=torch.distributions.Categorical,
+        return_log_prob=True,
+    )
+    ctrl_critic = ValueOperator(ctrl_value, in_keys=["observation", "subgoal"])
+    anet = AdjacencyNetwork(2)
+    gate = ManagerStep(
+        manager,
+        low=low,
+        high=high,
+        relative=False,
+        noise_std=cfg.man_noise,
+        adjacency=anet,
+        n_candidates=cfg.man_candidates,
+        adjacency_threshold=cfg.epsilon,
+        mode="uniform",
+    )
+    eval_gate = ManagerStep(manager, low=low, high=high, relative=False, mode="deterministic")
+    agent = DiscreteAgent(
+        ctrl_net=ctrl_net,
+        manager=manager,
+        man_critics=man_critics,
+        controller=controller,
+        ctrl_critic=ctrl_critic,
+        psi=anet,
+        gate=gate,
+        policy=TensorDictSequential(gate, controller),
+        eval_policy=TensorDictSequential(eval_gate, controller),
+        spec=Bounded(low=low, high=high, shape=(2,)),
+    )
+    for m in (manager, *man_critics, controller, ctrl_critic, anet, agent.policy, agent.eval_policy):
+        m.to(device)
+    return agent
+
+
+def make_reachability(cfg, demo) -> ReachabilityTerm | None:
+    """The reachability term H of the configured reading (None without η₁ or a demo)."""
+    if demo is None or not cfg.eta_reachability:
+        return None
+    bfs = cfg.reach_distance == "bfs"
+    return ReachabilityTerm(
+        maze_reach_points(demo, cfg.demo_append_goal),
+        m=cfg.m,
+        k=cfg.k,
+        epsilon=cfg.epsilon,
+        demo_set=cfg.reach_demo,
+        window=cfg.reach_window,
+        distance="table" if bfs else "psi",
+        cell_table=cell_distance_table() if bfs else None,
+        grid_shape=MAZE_SHAPE,
+        unreachable=wall_grid().reshape(-1) if bfs and cfg.reach_walls_unreachable else None,
+        interpolate=bfs and cfg.reach_form == "actor",
+    )
+
+
+def make_losses(cfg, agent: DiscreteAgent, demo, device) -> DiscreteLosses:
+    man = ManagerLoss(
+        agent.manager.module,
+        agent.man_critics,
+        adjacency_network=agent.psi,
+        reachability=make_reachability(cfg, demo),
+        reach_form=cfg.reach_form,
+        eta_adjacency=cfg.eta_adjacency,
+        eta_reachability=cfg.eta_reachability,
+        epsilon=cfg.epsilon,
+        relative=False,
+        input_keys=["observation"],
+        action_low=agent.spec.low,
+        action_high=agent.spec.high,
+        gamma=cfg.man_gamma,
+        policy_noise=0.0,
+        noise_clip=0.0,
+        loss_function="l2",
+    ).to(device)
+    potential = None
+    if demo is not None and cfg.shaping > 0:
+        potential = SimilarityPotential(
+            demo.states,
+            demo.subgoals,
+            demo.actions,
+            sigma_s=cfg.sim_sigma_s,
+            sigma_g=cfg.sim_sigma_g,
+            subgoal_weight=cfg.sim_subgoal_weight,
+        ).to(device)
+    ctrl = ControllerA2CLoss(
+        agent.controller,
+        agent.ctrl_critic,
+        gamma=cfg.ctrl_gamma,
+        potential=potential,
+        shaping_coef=cfg.shaping,
+        entropy_coeff=cfg.ctrl_entropy,
+        gae_lambda=cfg.ctrl_gae_lambda,
+        nstep=cfg.ctrl_nstep,
+        lookahead_correction=cfg.ctrl_lookahead_correction,
+    )
+    adj = AdjacencyLoss(agent.psi, margin_pos=cfg.adj_margin_pos, margin_neg=cfg.adj_margin_neg)
+    return DiscreteLosses(manager=man, controller=ctrl, adjacency=adj)
+
+
+def make_optimizers(cfg, losses: DiscreteLosses) -> dict[str, torch.optim.Optimizer]:
+    man = losses.manager
+    return {
+        "man_actor": adam(man.actor_parameters(), lr=cfg.man_lr_actor),
+        "man_critic": adam(man.critic_parameters(), lr=cfg.man_lr_critic),
+        "controller": adam(losses.controller.parameters(), lr=cfg.ctrl_lr),
+        "adjacency": adam(losses.adjacency.parameters(), lr=cfg.adj_lr),
+    }
