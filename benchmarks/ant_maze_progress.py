@@ -18,7 +18,7 @@ import torch
 
 from hrlfd.data.ant_maze_planner import cell_route
 from hrlfd.envs.ant_maze import ANT_MAZE_EVAL_GOAL, ANT_MAZE_SUCCESS_DISTANCE
-from hrlfd.evaluate import evaluate
+from hrlfd.evaluate import evaluate, load_run_agent
 
 
 def route_progress(xy: torch.Tensor, route: torch.Tensor, resolution: float = 0.1) -> torch.Tensor:
@@ -41,7 +41,7 @@ def main() -> None:
     import hrlfd.recipes.hrl_continuous as recipe
     from hrlfd.recipes.hrl_continuous import make_env
 
-    cfg, agent = recipe.load_agent(args.run_dir)
+    cfg, agent = load_run_agent(recipe, args.run_dir)
     seed = cfg.seed + cfg.task.eval_seed_offset
     torch.manual_seed(seed)
     res = evaluate(

@@ -23,6 +23,7 @@ from pathlib import Path
 import torch
 
 from hrlfd.checkpoint import load_checkpoint
+from hrlfd.evaluate import load_run_agent
 from hrlfd.registry import recipe_module
 from hrlfd.run.directory import load_config
 
@@ -62,7 +63,7 @@ def main() -> None:
     from hrlfd.agents.continuous import make_buffers
 
     recipe = recipe_module(load_config(args.run_dir)["recipe"])
-    cfg, agent = recipe.load_agent(args.run_dir)
+    cfg, agent = load_run_agent(recipe, args.run_dir)
     buffer = make_buffers(cfg, torch.device("cpu"))["ll_buffer"]
     load_checkpoint(args.run_dir, {"ll_buffer": buffer})
     reward = buffer[:]["next", "intrinsic_reward"]

@@ -19,10 +19,11 @@ from tensordict import TensorDict
 
 
 def subgoal_map(run_dir: Path) -> dict:
+    import hrlfd.recipes.hrl_discrete as maze
     from hrlfd.envs.maze import MAZE_SHAPE, bfs_distances, free_cells, wall_grid
-    from hrlfd.recipes.hrl_discrete import load_agent
+    from hrlfd.evaluate import load_run_agent
 
-    cfg, agent = load_agent(run_dir)
+    cfg, agent = load_run_agent(maze, run_dir)
     cells = free_cells().float()
     with torch.no_grad():
         g = agent.manager(TensorDict({"observation": cells}, [len(cells)]))["action"]

@@ -31,7 +31,7 @@ from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 
 from hrlfd.checkpoint import load_checkpoint
 from hrlfd.envs.metaworld_env import expert_hand_targets
-from hrlfd.evaluate import evaluate
+from hrlfd.evaluate import evaluate, load_run_agent
 from hrlfd.registry import recipe_module
 from hrlfd.run.directory import load_config
 
@@ -117,7 +117,7 @@ def main() -> None:
     from hrlfd.recipes.hrl_continuous import make_env
 
     recipe = recipe_module(load_config(args.run_dir)["recipe"])
-    cfg, agent = recipe.load_agent(args.run_dir)
+    cfg, agent = load_run_agent(recipe, args.run_dir)
     task, seed, scale = cfg.task.name, cfg.seed + cfg.task.eval_seed_offset, agent.subgoal_scale
     oracle = OracleManager(task, scale)
     policies = {

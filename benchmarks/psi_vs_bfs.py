@@ -19,10 +19,11 @@ import torch
 
 import hrlfd.recipes.hrl_discrete as maze
 from hrlfd.envs.maze import MAZE_SHAPE, cell_distance_table, free_cells
+from hrlfd.evaluate import load_run_agent
 
 
 def compare(run_dir: Path, radii: list[float]) -> dict:
-    cfg, agent = maze.load_agent(run_dir)
+    cfg, agent = load_run_agent(maze, run_dir)
     cells = free_cells()
     with torch.no_grad():
         z = agent.psi(cells.float())

@@ -31,12 +31,12 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import sys
 from pathlib import Path
 from time import perf_counter as _now
 
 import torch
 from tensordict import TensorDict
+from torchrl import timeit
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 
 from hrlfd.agents.continuous import (
@@ -59,12 +59,9 @@ from hrlfd.checkpoint import (
 )
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.buffers import flat_batches, high_level_transitions, low_level_transitions, segment_end_miss
-from hrlfd.evaluate import evaluate, load_run_agent
-from hrlfd.evaluate import evaluate_run as _evaluate_run
-from hrlfd.evaluate import rollout_run as _rollout_run
+from hrlfd.evaluate import evaluate
 from hrlfd.numerics import check_loss, check_params
-from hrlfd.run.logging import Means, progress_bar, system_row
-from hrlfd.tasks import task_of_env
+from hrlfd.run.logging import Means, phase_times, progress_bar, system_row, timed_batches
 from hrlfd.training import controller_td3_step, resumed_collector, train_adjacency
 from hrlfd.training import make_collector as make_loop_collector
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
@@ -198,7 +195,7 @@ class HRLContinuousRecipe:
             if self.phase == "main":
                 if self.frames < cfg.frames:
                     collector = self._collector(saved)
-                    for batch in collector:
+                    for batch in timed_batches(collector):
                         self._batch(batch)
                         self._boundary(collector)
                         collector.update_policy_weights_()
@@ -228,7 +225,8 @@ class HRLContinuousRecipe:
         return phi if self.task.cell_size == 1.0 else phi / self.task.cell_size
 
     def _boundary(self, collector) -> None:
-        self.checkpointer.boundary(self.frames, collector, self._checked_state, self.buffers())
+        with timeit("checkpoint"):
+            self.checkpointer.boundary(self.frames, collector, self._checked_state, self.buffers())
 
     def _checked_state(self, collector) -> dict:
         check_params(self.modules(), f"frame {self.frames} (checkpoint)")
@@ -253,7 +251,19 @@ class HRLContinuousRecipe:
         if self.bar is not None:
             self.bar.update(batch.numel())
         self._store(batch)
-        where = f"frame {self.frames}"
+        with timeit("update"):
+            self._updates(before)
+        if adjacency_round_due(cfg, before, self.frames, self.graph.states_since_training):
+            with timeit("adjacency"):
+                self._train_adjacency(f"frame {self.frames}")
+        if self.frames >= self.next_eval:
+            self._evaluate()
+            while self.next_eval <= self.frames:
+                self.next_eval += cfg.eval_every
+
+    def _updates(self, before: int) -> None:
+        """The controller's and the manager's TD3 iterations owed for the frames since ``before`` (HRAC's rates)."""
+        cfg, where = self.cfg, f"frame {self.frames}"
         for _ in range(n_updates(before, self.frames, cfg.learning_starts, cfg.ctrl_updates_per_frame)):
             sample = self.rbs["ll_buffer"].sample()
             self.means.add(
@@ -267,12 +277,6 @@ class HRLContinuousRecipe:
                 self.means.add(
                     manager_update(self.losses, self.opts, sample, cfg, f"{where} (manager update)")
                 )
-        if adjacency_round_due(cfg, before, self.frames, self.graph.states_since_training):
-            self._train_adjacency(where)
-        if self.frames >= self.next_eval:
-            self._evaluate()
-            while self.next_eval <= self.frames:
-                self.next_eval += cfg.eval_every
 
     def _store(self, batch: TensorDict) -> None:
         """A batch's states into the graph, its steps and segments into the buffers, its episode returns and
@@ -311,7 +315,8 @@ class HRLContinuousRecipe:
     def _evaluate(self) -> None:
         cfg, task = self.cfg, self.task
         check_params(self.modules(), f"frame {self.frames} (evaluation)")
-        res = evaluate(self.eval_env, self.agent.eval_policy, cfg.eval_steps, goal_dim=task.goal_dim)
+        with timeit("eval"):
+            res = evaluate(self.eval_env, self.agent.eval_policy, cfg.eval_steps, goal_dim=task.goal_dim)
         wall = self.wall_s()
         nan = float("nan")  # Gather: the metric is the return
         success, success_steps = (res.success, res.success_steps) if task.has_success else (nan, nan)
@@ -329,7 +334,7 @@ class HRLContinuousRecipe:
                 **self.means.pop(),
             }
         )
-        self.logger.log_system(system_row(self.frames, wall, self.checkpointer.info))
+        self.logger.log_system({**system_row(self.frames, wall, self.checkpointer.info), **phase_times()})
         if cfg.video:
             self.record_video()
         self.last_eval = {"paths": res.paths, "mask": res.mask}
@@ -398,33 +403,12 @@ def rollout_info(cfg: ContinuousConfig) -> dict:
 PSI_ATTR = "psi"
 
 
-def load_agent(run_dir: Path, device="cpu") -> tuple[ContinuousConfig, ContinuousAgent]:
-    """Rebuild the agent of a run from its latest checkpoint (used by ``hrlfd eval``)."""
-    return load_run_agent(sys.modules[__name__], run_dir, device)
-
-
-def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
-    """HRAC's evaluation of a run's checkpoint: success rate (Ant Maze at (0, 16), Meta-World) and return."""
-    return _evaluate_run(sys.modules[__name__], run_dir, episodes, seed)
-
-
-def rollout_run(run_dir: Path, episodes: int = 50, seed: int | None = None):
-    """``episodes`` evaluation episodes of a run's checkpoint, whole (``hrlfd demo extract``); the task's demo
-    checks are registered, so the extracted demo is validated like every other."""
-    td, info = _rollout_run(sys.modules[__name__], run_dir, episodes, seed)
-    task_of_env(info.env_id).register_validators()
-    return td, info
-
-
 __all__ = [
     "Config",
     "ContinuousConfig",
     "HRLContinuousRecipe",
-    "evaluate_run",
-    "load_agent",
     "make_agent",
     "make_env",
     "make_losses",
-    "rollout_run",
     "train",
 ]

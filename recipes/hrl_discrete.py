@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import sys
 from pathlib import Path
 from typing import ClassVar
 
@@ -29,9 +28,7 @@ from hrlfd.checkpoint import env_runtime_state, load_env_runtime_state, rng_stat
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.buffers import flat_batches, high_level_transitions
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, adjacency_accuracy, free_cells
-from hrlfd.evaluate import evaluate, load_run_agent
-from hrlfd.evaluate import evaluate_run as _evaluate_run
-from hrlfd.evaluate import rollout_run as _rollout_run
+from hrlfd.evaluate import evaluate
 from hrlfd.modules.correction import CellSubgoalCorrection
 from hrlfd.numerics import check_loss, check_params
 from hrlfd.run.logging import Means, phase_times, progress_bar, system_row, timed_batches
@@ -406,19 +403,6 @@ def rollout_info(cfg: DiscreteConfig) -> dict:
 PSI_ATTR = "psi"
 
 
-def load_agent(run_dir: Path, device="cpu") -> tuple[DiscreteConfig, DiscreteAgent]:
-    """Rebuild the agent of a run from its latest checkpoint."""
-    return load_run_agent(sys.modules[__name__], run_dir, device)
-
-
-def evaluate_run(run_dir: Path, episodes: int = 50, seed: int | None = None) -> dict[str, float]:
-    return _evaluate_run(sys.modules[__name__], run_dir, episodes, seed)
-
-
-def rollout_run(run_dir: Path, episodes: int = 50, seed: int | None = None):
-    return _rollout_run(sys.modules[__name__], run_dir, episodes, seed)
-
-
 def _asdict(cfg) -> dict:
     return dataclasses.asdict(cfg)
 
@@ -438,11 +422,8 @@ __all__ = [
     "Config",
     "DiscreteConfig",
     "HRLDiscreteRecipe",
-    "evaluate_run",
-    "load_agent",
     "make_agent",
     "make_env",
     "make_losses",
-    "rollout_run",
     "train",
 ]

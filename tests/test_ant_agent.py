@@ -18,6 +18,7 @@ from hrlfd.envs.ant_batch import AntGatherBatchEnv, AntMazeBatchEnv
 from hrlfd.envs.ant_gather import ANT_GATHER_ENV_ID
 from hrlfd.envs.ant_maze import ANT_MAZE_ENV_ID
 from hrlfd.errors import HrlfdError
+from hrlfd.evaluate import evaluate_run, load_run_agent
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
 from hrlfd.losses.td3 import GoalTD3Loss
 from hrlfd.modules.correction import action_log_likelihood, off_policy_subgoal_correction, subgoal_candidates
@@ -389,7 +390,7 @@ def test_ant_maze_smoke_every_variant(tmp_path, maze_demo, algo):
     else:
         assert potential == [0.0, 0.0] and not (run_dir / "demo.pt").exists()
     assert (run_dir / "system.csv").is_file() and (run_dir / "curve.png").is_file()
-    res = continuous.evaluate_run(run_dir, episodes=2)
+    res = evaluate_run(continuous, run_dir, episodes=2)
     assert set(res) >= {"eval_reward", "eval_success"} and math.isfinite(res["eval_reward"])
 
 
@@ -406,7 +407,7 @@ def test_ant_gather_smoke_through_the_cli(tmp_path, capsys, monkeypatch):
     assert all(math.isfinite(float(r[n])) for r in got for n in LOSSES)
     for col in ("eval_success", "eval_success_steps"):  # Gather's metric is the return
         assert all(math.isnan(float(r[col] or "nan")) for r in got), col
-    cfg, agent = continuous.load_agent(run_dir)
+    cfg, agent = load_run_agent(continuous, run_dir)
     assert cfg.inner_dones and cfg.man_rew_scale == 1.0 and agent.manager.in_keys == ["observation"]
     assert cli.main(["eval", str(run_dir), "--episodes", "2"]) == 0
     assert "eval_reward:" in capsys.readouterr().out

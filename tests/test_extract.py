@@ -5,6 +5,7 @@ import torch
 from conftest import TINY_MAZE
 from tensordict.nn import TensorDictModule
 
+import hrlfd.evaluate
 from hrlfd.cli import main
 from hrlfd.config import parse_config
 from hrlfd.data.demo import load_demo
@@ -12,7 +13,7 @@ from hrlfd.data.extract import RolloutInfo, demo_from_rollout, rank_episodes
 from hrlfd.data.maze_demos import _BfsPlanner
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_GOAL, MAZE_SHAPE, MAZE_START, bfs_distances, free_cells
 from hrlfd.errors import HrlfdError
-from hrlfd.evaluate import first_episode_mask, rollout_episodes
+from hrlfd.evaluate import first_episode_mask, rollout_episodes, rollout_run
 from hrlfd.recipes import hrl_discrete as maze
 
 INFO = RolloutInfo(MAZE_ENV_ID, "absolute", has_success=True, source="scripted")
@@ -94,12 +95,12 @@ def test_cli_extracts_from_a_run(tmp_path, capsys, monkeypatch):
         main(["train", "maze", *TINY_MAZE, "algo=hrac", "demo=null", "logger=none", f"run_dir={run_dir}"])
         == 0
     )
-    td, info = maze.rollout_run(run_dir, episodes=3)  # the run's own agent, from its checkpoint
+    td, info = rollout_run(maze, run_dir, episodes=3)  # the run's own agent, from its checkpoint
     assert td.shape == (3, 200) and info.env_id == MAZE_ENV_ID and info.source == str(run_dir)
     torch.rand(5)  # whatever the global RNG did in between, the same seed gives the same episodes
-    again, _ = maze.rollout_run(run_dir, episodes=3)
+    again, _ = rollout_run(maze, run_dir, episodes=3)
     assert torch.equal(again["action"], td["action"]) and torch.equal(again["observation"], td["observation"])
-    other, _ = maze.rollout_run(run_dir, episodes=3, seed=7)
+    other, _ = rollout_run(maze, run_dir, episodes=3, seed=7)
     assert not torch.equal(other["observation"], td["observation"])
     assert {"observation", "subgoal", "action"} <= set(td.keys())
     capsys.readouterr()
@@ -110,7 +111,9 @@ def test_cli_extracts_from_a_run(tmp_path, capsys, monkeypatch):
     assert "unknown pick 'fastest'" in capsys.readouterr().err
     # an agent that does reach it (the BFS walker standing in for a trained one)
     scripted = _rollout(_bfs_table())
-    monkeypatch.setattr(maze, "rollout_run", lambda run_dir, episodes, seed: (scripted, INFO))
+    monkeypatch.setattr(
+        hrlfd.evaluate, "rollout_run", lambda recipe, run_dir, episodes, seed: (scripted, INFO)
+    )
     out = tmp_path / "extracted.pt"
     assert main(["demo", "extract", str(run_dir), "pick=worst", f"out={out}"]) == 0
     assert capsys.readouterr().out.strip().splitlines()[-1] == f"demo: {out}"

@@ -16,6 +16,7 @@ from hrlfd.data.ant_demos import hindsight_subgoals
 from hrlfd.data.demo import DemoError, Demonstration, load_demo, save_demo, validate_demo
 from hrlfd.data.metaworld_demos import METAWORLD_DEMO_ENV_IDS, make_demo, make_metaworld_demo
 from hrlfd.envs.metaworld_batch import MetaWorldBatchEnv
+from hrlfd.evaluate import evaluate_run
 from hrlfd.registry import build_config
 from hrlfd.run.directory import load_config
 
@@ -214,7 +215,7 @@ def test_smoke_both_tasks_both_protocols(tmp_path, demos, task, protocol, algo):
     if algo in ("hrl_rs", "rbrs"):
         assert min(float(r["demo_potential"]) for r in got) > 0
     assert (run_dir / "curve.png").is_file()
-    res = continuous.evaluate_run(run_dir, episodes=2)
+    res = evaluate_run(continuous, run_dir, episodes=2)
     assert 0.0 <= res["eval_success"] <= 1.0
 
 

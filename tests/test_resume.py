@@ -18,6 +18,7 @@ import hrlfd.agents.discrete as maze_agents
 import hrlfd.recipes.hrl_discrete as maze
 from hrlfd import checkpoint as ckpt
 from hrlfd.cli import main
+from hrlfd.evaluate import load_run_agent
 
 # pre-training to 800, the phase change at 800, warm-up 40 transitions, the HL buffer (100) wraps around
 TINY = [*TINY_MAZE, "man_buffer=100", "checkpoint_every=400", "logger=none", "algo=rbrs"]
@@ -323,7 +324,7 @@ def test_resume_with_off_policy_correction_is_exact(tmp_path, capsys, monkeypatc
         assert train(run_dir, *extra) == 130
     capsys.readouterr()
     state = ckpt.load_checkpoint(run_dir)
-    _, agent = maze.load_agent(run_dir)
+    _, agent = load_run_agent(maze, run_dir)
     rebuilt = maze.CellSubgoalCorrection(agent.ctrl_net, maze.free_cells(), maze.MAZE_SHAPE)
     rebuilt.refresh()
     saved = state["correction"]

@@ -108,7 +108,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise HrlfdError(f"episodes must be ≥ 1, got {args.episodes}")
     cfg = load_config(Path(args.run_dir))
     module = recipe_module(cfg.get("recipe", ""))
-    result = module.evaluate_run(Path(args.run_dir), episodes=args.episodes, seed=args.seed)
+    from hrlfd.evaluate import evaluate_run
+
+    result = evaluate_run(module, Path(args.run_dir), episodes=args.episodes, seed=args.seed)
     for key, value in result.items():
         print(f"{key}: {value:.4f}")
     return 0
@@ -209,9 +211,15 @@ def _demo_extract(args: argparse.Namespace) -> None:
     episodes, seed = _ints(kv, {"episodes": 50, "seed": None})
     if episodes < 1:
         raise HrlfdError(f"episodes must be ≥ 1, got {episodes}")
+    from hrlfd.data.ant_demos import register_ant_validators
+    from hrlfd.data.metaworld_demos import register_metaworld_validators
+    from hrlfd.evaluate import rollout_run
+
     run_dir = Path(args.run_dir)
     module = recipe_module(load_config(run_dir).get("recipe", ""))
-    rollout, info = module.rollout_run(run_dir, episodes=episodes, seed=seed)
+    register_ant_validators()  # the extracted demo is validated like every other
+    register_metaworld_validators()
+    rollout, info = rollout_run(module, run_dir, episodes=episodes, seed=seed)
     _save_and_print(
         demo_from_rollout(rollout, info, pick), Path(kv.get("out", str(run_dir / f"demo_{pick}.pt")))
     )
