@@ -17,6 +17,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import hrlfd.run.directory
 from hrlfd.cli import main
 from hrlfd.data.demo import _FILE_KEYS, load_demo
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, wall_grid
@@ -135,7 +136,11 @@ def bad_demo_payload(draw) -> object:
     return p
 
 
-def test_fuzz_malformed_demo_files():
+def test_fuzz_malformed_demo_files(monkeypatch):
+    def no_training(*_a, **_k):
+        raise AssertionError("a generated demo was accepted and reached training")
+
+    monkeypatch.setattr(hrlfd.run.directory, "create_run_dir", no_training)  # the first step of a fresh run
     seen = {"n": 0}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
