@@ -29,7 +29,6 @@ HRL-RS / HRLfD-RbRS need ``demo=<path>`` (``hrlfd demo make <task> quality=3``).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from pathlib import Path
 from time import perf_counter as _now
@@ -50,18 +49,12 @@ from hrlfd.agents.continuous import (
     manager_update,
     n_updates,
 )
-from hrlfd.checkpoint import (
-    collector_state,
-    env_runtime_state,
-    load_env_runtime_state,
-    rng_state,
-    set_rng_state,
-)
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.buffers import flat_batches, high_level_transitions, low_level_transitions, segment_end_miss
 from hrlfd.evaluate import evaluate
 from hrlfd.numerics import check_loss, check_params
-from hrlfd.run.logging import Means, phase_times, progress_bar, system_row, timed_batches
+from hrlfd.run.logging import Means, phase_times, progress_bar, system_row
+from hrlfd.run.state import checked_state, finish_run, load_run_state, recipe_modules, run_phase, run_state
 from hrlfd.training import controller_td3_step, resumed_collector, train_adjacency
 from hrlfd.training import make_collector as make_loop_collector
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
@@ -138,52 +131,17 @@ class HRLContinuousRecipe:
         return self.rbs
 
     def modules(self) -> dict[str, torch.nn.Module]:
-        return {
-            "manager_loss": self.losses.manager,
-            "controller_loss": self.losses.controller,
-            "adjacency_network": self.agent.psi,
-            "policy": self.agent.policy,
-        }
+        return recipe_modules(self.losses, self.agent)
 
     def state_dict(self, collector=None) -> dict:
-        """Everything a resume needs: networks, optimizers, graph, counters, RNG, the collector's carrier."""
-        return {
-            "recipe": self.cfg.recipe,
-            "config": dataclasses.asdict(self.cfg),
-            "phase": self.phase,
-            "frames": self.frames,
-            "next_eval": self.next_eval,
-            "next_checkpoint": self.checkpointer.next_at,
-            "wall_s": self.wall_s(),
-            "modules": {k: m.state_dict() for k, m in self.modules().items()},
-            "optimizers": {k: o.state_dict() for k, o in self.opts.items()},
-            "graph": self.graph.state_dict(),
-            "means": self.means.state_dict(),
-            "last_eval": self.last_eval,
-            "eval_env": env_runtime_state(self.eval_env),
-            "collector": None if collector is None else {**collector_state(collector), "rng": rng_state()},
-            "rng": rng_state(),
-        }
+        """Everything a resume needs (:func:`hrlfd.run.state.run_state`)."""
+        return run_state(self, collector)
 
     def load_checkpoint(self, state: dict) -> None:
-        for k, m in self.modules().items():
-            m.load_state_dict(state["modules"][k])
-        for k, o in self.opts.items():
-            o.load_state_dict(state["optimizers"][k])
-        self.graph.load_state_dict(state["graph"])
-        self.means.load_state_dict(state["means"])
-        self.phase, self.frames, self.next_eval = state["phase"], state["frames"], state["next_eval"]
-        self.wall_before, self.last_eval = state["wall_s"], state["last_eval"]
-        load_env_runtime_state(self.eval_env, state["eval_env"])
-        set_rng_state(state["rng"])
-        self.saved_collector, self.t0 = state["collector"], _now()
+        load_run_state(self, state)
 
     def save_checkpoint(self, collector=None) -> None:
-        self.checkpointer.save(self.frames, self._checked_state(collector), self.buffers())
-
-    def extend(self, state: dict) -> None:
-        """A finished run goes on learning for more frames; its episodes start afresh on new env seeds."""
-        state["phase"], state["collector"] = "main", {"exact": False}
+        self.checkpointer.save(self.frames, checked_state(self, collector), self.buffers())
 
     def train(self) -> None:
         cfg = self.cfg
@@ -194,16 +152,8 @@ class HRLContinuousRecipe:
                 self.save_checkpoint()  # frame 0: a resume target from the start
             if self.phase == "main":
                 if self.frames < cfg.frames:
-                    collector = self._collector(saved)
-                    for batch in timed_batches(collector):
-                        self._batch(batch)
-                        self._boundary(collector)
-                        collector.update_policy_weights_()
-                    collector.shutdown()
-                if self.last_eval is None or self.frames > self.next_eval - cfg.eval_every:
-                    self._evaluate()
-                self.phase = "done"
-                self.checkpointer.final(self.frames, self._checked_state(None), self.buffers())
+                    run_phase(self, self._collector(saved), self._batch)
+                finish_run(self)
         finally:
             if self.bar is not None:
                 self.bar.close()
@@ -226,11 +176,9 @@ class HRLContinuousRecipe:
 
     def _boundary(self, collector) -> None:
         with timeit("checkpoint"):
-            self.checkpointer.boundary(self.frames, collector, self._checked_state, self.buffers())
-
-    def _checked_state(self, collector) -> dict:
-        check_params(self.modules(), f"frame {self.frames} (checkpoint)")
-        return self.state_dict(collector)
+            self.checkpointer.boundary(
+                self.frames, collector, functools.partial(checked_state, self), self.buffers()
+            )
 
     def _collector(self, saved: dict | None):
         """The run's collector; ``saved`` continues the one of a checkpoint (exactly in this process; with

@@ -24,14 +24,14 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 
 from hrlfd.agents.discrete import DiscreteAgent, DiscreteConfig, make_agent, make_losses, make_optimizers
-from hrlfd.checkpoint import env_runtime_state, load_env_runtime_state, rng_state, set_rng_state
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.buffers import flat_batches, high_level_transitions
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, adjacency_accuracy, free_cells
 from hrlfd.evaluate import evaluate
 from hrlfd.modules.correction import CellSubgoalCorrection
 from hrlfd.numerics import check_loss, check_params
-from hrlfd.run.logging import Means, phase_times, progress_bar, system_row, timed_batches
+from hrlfd.run.logging import Means, phase_times, progress_bar, system_row
+from hrlfd.run.state import checked_state, finish_run, load_run_state, recipe_modules, run_phase, run_state
 from hrlfd.training import (
     controller_a2c_step,
     correct_subgoals,
@@ -119,68 +119,30 @@ class HRLDiscreteRecipe:
         return {"hl_buffer": self.hl_rb}
 
     def modules(self) -> dict[str, torch.nn.Module]:
-        return {
-            "manager_loss": self.losses.manager,
-            "controller_loss": self.losses.controller,
-            "adjacency_network": self.agent.psi,
-            "policy": self.agent.policy,
-        }
+        return recipe_modules(self.losses, self.agent)
 
     def state_dict(self, collector=None) -> dict:
-        """Everything a resume needs: networks, optimizers, graph, counters, RNG, the collector's carrier."""
-        from hrlfd.checkpoint import collector_state
-
-        return {
-            "recipe": self.cfg.recipe,
-            "config": _asdict(self.cfg),
-            "phase": self.phase,
-            "frames": self.frames,
-            "next_eval": self.next_eval,
-            "next_checkpoint": self.checkpointer.next_at,
-            "wall_s": self.wall_s(),
-            "modules": {k: m.state_dict() for k, m in self.modules().items()},
-            "optimizers": {k: o.state_dict() for k, o in self.opts.items()},
-            "graph": self.graph.state_dict(),
-            "means": self.means.state_dict(),
-            "last_eval": self.last_eval,
-            "eval_env": env_runtime_state(self.eval_env),
-            "collector": None if collector is None else {**collector_state(collector), "rng": rng_state()},
-            "phase_start": self.phase_start,
-            "n_man_updates": self.n_man_updates,
-            "episodes_since_eval": self.episodes_since_eval,
-            "visits": self.visits,
-            "correction": None if self.correction is None else self.correction.state_dict(),
-            "rng": rng_state(),
-        }
+        """Everything a resume needs (:func:`hrlfd.run.state.run_state`) and this family's counters."""
+        return run_state(
+            self,
+            collector,
+            phase_start=self.phase_start,
+            n_man_updates=self.n_man_updates,
+            episodes_since_eval=self.episodes_since_eval,
+            visits=self.visits,
+            correction=None if self.correction is None else self.correction.state_dict(),
+        )
 
     def load_checkpoint(self, state: dict) -> None:
-        for k, m in self.modules().items():
-            m.load_state_dict(state["modules"][k])
-        for k, o in self.opts.items():
-            o.load_state_dict(state["optimizers"][k])
-        self.graph.load_state_dict(state["graph"])
-        self.means.load_state_dict(state["means"])
-        self.phase, self.frames, self.phase_start = state["phase"], state["frames"], state["phase_start"]
-        self.next_eval, self.wall_before, self.last_eval = (
-            state["next_eval"],
-            state["wall_s"],
-            state["last_eval"],
-        )
-        self.n_man_updates, self.episodes_since_eval = state["n_man_updates"], state["episodes_since_eval"]
+        self.phase_start, self.n_man_updates = state["phase_start"], state["n_man_updates"]
+        self.episodes_since_eval = state["episodes_since_eval"]
         if self.correction is not None:
             self.correction.load_state_dict(state["correction"])
         self.visits = [(int(at), counts) for at, counts in state["visits"]]
-        load_env_runtime_state(self.eval_env, state["eval_env"])
-        set_rng_state(state["rng"])
-        self.saved_collector, self.t0 = state["collector"], _now()
+        load_run_state(self, state)
 
     def save_checkpoint(self, collector=None) -> None:
-        check_params(self.modules(), f"frame {self.frames} (checkpoint)")
-        self.checkpointer.save(self.frames, self.state_dict(collector), self.buffers())
-
-    def extend(self, state: dict) -> None:
-        """A finished run goes on learning for more frames; its episodes start afresh on new env seeds."""
-        state["phase"], state["collector"] = "main", {"exact": False}
+        self.checkpointer.save(self.frames, checked_state(self, collector), self.buffers())
 
     def train(self) -> None:
         cfg, agent = self.cfg, self.agent
@@ -196,10 +158,7 @@ class HRLDiscreteRecipe:
                         agent.gate.set_mode("uniform")
                     collector = self._collector(True, pre_frames, cfg.seed + 200, saved)
                     saved = None
-                    for batch in timed_batches(collector):
-                        self._pretrain_batch(batch)
-                        self._boundary(collector)
-                    collector.shutdown()
+                    run_phase(self, collector, self._pretrain_batch, sync_weights=False)
                     self._train_adjacency(cfg.adj_init_epochs)
                 self.phase, self.phase_start = "main", self.frames
                 agent.gate.set_mode("uniform" if cfg.warmup_transitions > 0 else "noisy")
@@ -207,19 +166,10 @@ class HRLDiscreteRecipe:
             if self.phase == "main":
                 if cfg.frames - self.phase_start > 0:
                     collector = self._collector(False, cfg.frames - self.phase_start, cfg.seed, saved)
-                    for batch in timed_batches(collector):
-                        self._main_batch(batch)
-                        self._boundary(collector)
-                        collector.update_policy_weights_()
-                    collector.shutdown()
-                if self.last_eval is None or self.frames > self.next_eval - cfg.eval_every:
-                    self._evaluate()
-                self.phase = "done"
-                check_params(self.modules(), f"frame {self.frames} (checkpoint)")
-                self.checkpointer.final(self.frames, self.state_dict(), self.buffers())
+                    run_phase(self, collector, self._main_batch)
+                finish_run(self)
         finally:
-            if self.bar is not None:
-                self.bar.close()
+            _close(self.bar)
 
     def cleanup(self) -> None:
         """The run's artefacts: visit counts at 0, ½ and all of the run, the last evaluation's paths, the curve."""
@@ -237,11 +187,9 @@ class HRLDiscreteRecipe:
 
     def _boundary(self, collector) -> None:
         with timeit("checkpoint"):
-            self.checkpointer.boundary(self.frames, collector, self._checked_state, self.buffers())
-
-    def _checked_state(self, collector) -> dict:
-        check_params(self.modules(), f"frame {self.frames} (checkpoint)")
-        return self.state_dict(collector)
+            self.checkpointer.boundary(
+                self.frames, collector, functools.partial(checked_state, self), self.buffers()
+            )
 
     def _collector(self, pretrain: bool, total: int, seed: int, saved: dict | None):
         """The phase's TorchRL collector; ``saved`` continues the one of a checkpoint."""
@@ -411,6 +359,11 @@ def _now() -> float:
     import time
 
     return time.perf_counter()
+
+
+def _close(bar) -> None:
+    if bar is not None:
+        bar.close()
 
 
 def _advance(bar, n: int) -> None:

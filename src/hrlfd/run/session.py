@@ -35,9 +35,6 @@ class Recipe(Protocol):
 
     def load_checkpoint(self, state: dict[str, Any]) -> None: ...
 
-    def extend(self, state: dict[str, Any]) -> None:
-        """Turn a finished run's final state into a resume point for more frames."""
-
     def train(self) -> None: ...
 
     def cleanup(self) -> None: ...
@@ -80,7 +77,7 @@ def launch(recipe_cls: type[Recipe], cfg: Any, resume: bool, load_demo, demo_sou
                 print(f"run already finished at frame {state['frames']}", file=sys.stderr)
                 return run_dir
             print(f"extending the run from frame {state['frames']} to {cfg.frames}", file=sys.stderr)
-            recipe.extend(state)
+            state["phase"], state["collector"] = "main", {"exact": False}  # fresh episodes on new env seeds
             save_config(run_dir, cfg)
         recipe.logger = RunLogger(
             run_dir,
