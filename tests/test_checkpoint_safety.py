@@ -82,10 +82,9 @@ def _one_line(capsys, code: int) -> str:
 
 # ---------------------------------------------------------------------------------------------- refused
 def test_the_payload_runs_code_when_unpickled_unsafely(tmp_path):
-    """The check can fail: the same payload loaded the way checkpoints were loaded before does run."""
+    """The check can fail: the same payload, unpickled without a restriction on globals, does run."""
     marker = tmp_path / "ran"
-    torch.save({"x": RunsCode(marker)}, tmp_path / "state.pt")
-    torch.load(tmp_path / "state.pt", weights_only=False)
+    pickle.loads(pickle.dumps({"x": RunsCode(marker)}))
     assert marker.exists()
 
 
