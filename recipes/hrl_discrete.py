@@ -351,10 +351,6 @@ def rollout_info(cfg: DiscreteConfig) -> dict:
 PSI_ATTR = "psi"
 
 
-def _asdict(cfg) -> dict:
-    return dataclasses.asdict(cfg)
-
-
 def _now() -> float:
     import time
 
