@@ -1,9 +1,11 @@
 r"""Demonstrations of the Ant tasks: validators, the authors' NumPy importer, and demos from any trajectory.
 
 :func:`register_ant_validators` adds the Ant Maze / Ant Gather checks to :data:`hrlfd.data.demo.ENV_VALIDATORS`
-(states of 30 / 50 dims, relative 2-d subgoals, 8-d actions within ±30 when present). The authors' files hold the
-subgoal *after* the goal transition (algorithm.md §4.2, B23); the importer realigns them to the subgoal actually
-used at step t, :math:`g_t = sg_t + \phi(s_{t+1}) - \phi(s_t)` (exact for t < T−1, so the last row is dropped).
+(states of 30 / 50 dims, relative 2-d subgoals, 8-d actions within ±30 when present). The authors' files (the
+HRLfD-RbRS paper's, Gao et al., Neural Processing Letters 56:184, 2024) hold the subgoal *after* HIRO's goal
+transition (Nachum et al. 2018), :math:`sg_t = h(s_t, g_t, s_{t+1}) = \phi(s_t) + g_t - \phi(s_{t+1})`; the importer
+realigns them to the subgoal actually used at step t, :math:`g_t = sg_t + \phi(s_{t+1}) - \phi(s_t)` (exact for
+t < T−1, so the last row is dropped).
 """
 
 from __future__ import annotations

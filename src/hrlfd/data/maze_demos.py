@@ -1,9 +1,10 @@
 """Maze demonstrations of three qualities, made by a BFS planner run in the real (noisy) :class:`MazeEnv`.
 
-They stand in for the paper's three Maze demos (``Maze_*_demo_{3,4,5}.npy``, algorithm.md §4.2): quality 3 and 4
-time out at 200 steps 28 and 12 BFS steps short of the goal (returns ≈ 3.0 and ≈ 4.6), quality 5 reaches the goal
-(return 5.8). The planner heads for a *target* cell on the optimal S→G path at BFS distance ``d_end`` from G and,
-once there, keeps trying to stay (it bumps into an adjacent wall) or to return after a random action pushed it off.
+They stand in for the three Maze demos of the HRLfD-RbRS paper (Gao et al., Neural Processing Letters 56:184,
+2024; ``Maze_*_demo_{3,4,5}.npy``): quality 3 and 4 time out at 200 steps 28 and 12 BFS steps short of the goal
+(returns ≈ 3.0 and ≈ 4.6), quality 5 reaches the goal (return 5.8). The planner heads for a *target* cell on the
+optimal S→G path at BFS distance ``d_end`` from G and, once there, keeps trying to stay (it bumps into an adjacent
+wall) or to return after a random action pushed it off.
 
 Recorded like the authors' demos: the state before each action, the planner's action *before* the env's 25 %
 random replacement, and the absolute subgoal in use, re-chosen every ``k`` steps as the cell ``k`` steps ahead on

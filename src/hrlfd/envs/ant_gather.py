@@ -1,7 +1,7 @@
 """HRAC's Ant Gather (rllab ``gather_env.py`` with the HIRO ant) as a :class:`gymnasium.Env`.
 
-Extends :class:`hrlfd.envs.ant_model.AntArenaEnv` (a ``gymnasium.Env``). Facts (algorithm.md §5.3, HRAC
-``envs/gather_env.py`` and the ``GatherEnv`` wrapper of ``envs/__init__.py``):
+Extends :class:`hrlfd.envs.ant_model.AntArenaEnv` (a ``gymnasium.Env``). Facts (HRAC, Zhang et al. 2020,
+github.com/trzhang0116/HRAC ``envs/gather_env.py`` and the ``GatherEnv`` wrapper of ``envs/__init__.py``):
 
 * arena: four walls at ±11 (half-sizes 11.5 × 0.5 × 1), interior [−10.5, 10.5]²;
 * objects: per episode 8 apples and 8 bombs at distinct points of the even grid ``{−10, −8, …, 8}²`` minus (0, 0),

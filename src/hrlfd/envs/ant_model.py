@@ -1,307 +1,84 @@
-"""The HIRO/HRAC MuJoCo ant and its arenas (U-maze blocks, gather walls), composed with ``dm_control.mjcf``.
+"""What the single (gymnasium) and batched (TorchRL) ant envs share, so both step the same physics from the same draws.
 
-Builds the MJCF of the ant used by HIRO (efficient-hrl ``environments/assets/ant.xml``) and HRAC/RbRS
-(``envs/assets/ant.xml``) element by element with :mod:`dm_control.mjcf`, adds static wall boxes from a layout, and
-compiles it with the modern ``mujoco`` bindings. Also holds what the single (gymnasium) and batched (TorchRL) envs
-share, so that both step the same physics from the same random draws: the reset-noise draw, the torso yaw, the gather
-sensor model and :class:`AntArenaEnv`, a :class:`gymnasium.Env` base that owns one ``MjModel``/``MjData`` pair.
+The ant's MJCF and its compiled model live in :mod:`hrlfd.envs.ant_arena`, the wall layouts (U-maze blocks, gather
+walls) in :mod:`hrlfd.envs.ant_walls`; both are re-exported here. This module holds the reset-noise draw, the torso
+yaw, the gather object layout and sensor model (HRAC, Zhang et al. 2020, github.com/trzhang0116/HRAC
+``envs/gather_env.py``) and :class:`AntArenaEnv`, a :class:`gymnasium.Env` base that owns one
+``MjModel``/``MjData`` pair.
 
-The ant (HIRO facts, algorithm.md §5.4):
-
-* ``timestep = 0.02``, RK4, ``frame_skip = 5`` ⇒ one env step is ``dt = 0.1`` s of simulated time;
-* torso: sphere of radius 0.25 at z = 0.75 on a free joint (armature 0, damping 0); four legs, each a hip capsule
-  (0 → (±0.2, ±0.2, 0)), a hinge ``hip_i`` about z in ±30°, a thigh capsule of the same extent, and a hinge
-  ``ankle_i`` about (∓1, 1, 0) in 30°…70° (legs 1, 4) or −70°…−30° (legs 2, 3) with a foot capsule to (±0.4, ±0.4, 0);
-  capsule radius 0.08;
-* joint defaults armature 1, damping 1, limited; geom defaults ``conaffinity = 0`` (the ant's parts touch only the
-  floor and walls), condim 3, density 5, friction (1, 0.5, 0.5), margin 0.01, solref (0.02, 1), solimp (0.8, 0.8,
-  0.01); inertia from the geoms;
-* 8 motors, no gear attribute (gear 1), ``ctrlrange = ±30``, in the order
-  ``hip_4, ankle_4, hip_1, ankle_1, hip_2, ankle_2, hip_3, ankle_3`` (the reference's order: a checkpoint's action
-  vector means the same joints here);
-* ``qpos`` = torso (x, y, z), quaternion (w, x, y, z), the 8 joint angles (hip_1, ankle_1, …, hip_4, ankle_4): 15;
-  ``qvel`` = linear, angular velocity, 8 joint rates: 14. ``qpos0`` puts the torso at (0, 0, 0.75), joints at 0.
-
-Reset (HIRO ``ant.py`` reset_model): ``qpos = qpos0 + U(−0.1, 0.1)^15``, ``qvel = qvel0 + 0.1·N(0, 1)^14`` (the
-quaternion is perturbed too and left unnormalised, as in the reference; MuJoCo normalises it when integrating).
-
-Arenas: a wall is a static box geom with ``contype = conaffinity = 1`` (so the ant collides with it) and the geom
-defaults above. The U-maze (HIRO ``maze_env.py``, ``'Maze'``) puts the centre of cell (i, j) at
-``(j·s − x_r, i·s − y_r)`` with ``s`` the size scaling and ``(x_r, y_r) = (j_r·s, i_r·s)`` the robot cell, so the ant
-starts at the origin; a wall cell is a box of half-sizes ``(s/2, s/2, h·s/2)`` centred at height ``h·s/2``. The
-gather arena (HRAC ``gather_env.py``) has four walls at distance ``r + 1`` from the origin (``r`` the activity range,
-10), half-sizes ``(r + 1.5, 0.5, 1)``, centred at z = 0.
+Reset (HIRO, Nachum et al. 2018, github.com/tensorflow/models research/efficient-hrl ``ant.py`` reset_model):
+``qpos = qpos0 + U(−0.1, 0.1)^15``, ``qvel = qvel0 + 0.1·N(0, 1)^14`` (the quaternion is perturbed too and left
+unnormalised, as in the reference; MuJoCo normalises it when integrating).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
-import warnings
 from collections.abc import Sequence
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar
 
 import gymnasium
 import mujoco
 import numpy as np
 
-#: physics step (s) and MuJoCo substeps per env step: dt = 0.1 s.
-TIMESTEP = 0.02
-FRAME_SKIP = 5
-#: torque limit of every motor (gear 1): actions live in [−30, 30]^8.
-CTRL_LIMIT = 30.0
-N_ACTUATORS = 8
-#: qpos[:15] and qvel[:14] are the ant's own coordinates (the only joints in these arenas).
-ANT_QPOS_DIM = 15
-ANT_QVEL_DIM = 14
-TORSO_HEIGHT = 0.75
+from hrlfd.envs.ant_arena import (
+    ACTUATOR_JOINTS,
+    ANT_QPOS_DIM,
+    ANT_QVEL_DIM,
+    CTRL_LIMIT,
+    FLOOR_HALF_SIZE,
+    FRAME_SKIP,
+    N_ACTUATORS,
+    TIMESTEP,
+    TORSO_HEIGHT,
+    ant_arena_model,
+    ant_arena_xml,
+    build_ant_arena,
+)
+from hrlfd.envs.ant_walls import (
+    GATHER_ACTIVITY_RANGE,
+    MAZE_HEIGHT,
+    MAZE_SIZE_SCALING,
+    U_MAZE,
+    WallBox,
+    gather_walls,
+    maze_cell_center,
+    maze_walls,
+)
+
+__all__ = [
+    "ACTUATOR_JOINTS",
+    "ANT_QPOS_DIM",
+    "ANT_QVEL_DIM",
+    "CTRL_LIMIT",
+    "FLOOR_HALF_SIZE",
+    "FRAME_SKIP",
+    "GATHER_ACTIVITY_RANGE",
+    "MAZE_HEIGHT",
+    "MAZE_SIZE_SCALING",
+    "N_ACTUATORS",
+    "RESET_QPOS_NOISE",
+    "RESET_QVEL_NOISE",
+    "TIMESTEP",
+    "TORSO_HEIGHT",
+    "U_MAZE",
+    "AntArenaEnv",
+    "WallBox",
+    "ant_arena_model",
+    "ant_arena_xml",
+    "build_ant_arena",
+    "gather_sensor_readings",
+    "gather_walls",
+    "maze_cell_center",
+    "maze_walls",
+    "sample_gather_objects",
+    "sample_reset_state",
+    "torso_yaw",
+]
+
 #: reset noise: qpos + U(−0.1, 0.1), qvel + 0.1·N(0, 1).
 RESET_QPOS_NOISE = 0.1
 RESET_QVEL_NOISE = 0.1
-#: half-size of the (visual) floor plane; a plane collides everywhere, its size only matters for rendering.
-FLOOR_HALF_SIZE = 40.0
-
-#: HIRO's ``'Maze'`` structure (row 0 is the row of smallest y; ``'r'`` is the robot's start cell, free).
-U_MAZE: tuple[tuple[int | str, ...], ...] = (
-    (1, 1, 1, 1, 1),
-    (1, "r", 0, 0, 1),
-    (1, 1, 1, 0, 1),
-    (1, 0, 0, 0, 1),
-    (1, 1, 1, 1, 1),
-)
-MAZE_SIZE_SCALING = 8.0
-MAZE_HEIGHT = 0.5
-#: gather: objects on the even grid of [−r, r), walls at ±(r + 1).
-GATHER_ACTIVITY_RANGE = 10.0
-
-
-class _Leg(NamedTuple):
-    """One leg of HIRO's ant.xml: body names, its direction in the xy plane, the ankle hinge's axis and range (°)."""
-
-    body: str
-    hip_body: str
-    thigh_geom: str
-    foot_geom: str
-    direction: tuple[float, float]
-    ankle_axis: tuple[float, float, float]
-    ankle_range: tuple[float, float]
-
-
-_LEGS: tuple[_Leg, ...] = (
-    _Leg("front_left_leg", "aux_1", "left_leg_geom", "left_ankle_geom", (1, 1), (-1, 1, 0), (30, 70)),
-    _Leg("front_right_leg", "aux_2", "right_leg_geom", "right_ankle_geom", (-1, 1), (1, 1, 0), (-70, -30)),
-    _Leg("back_leg", "aux_3", "back_leg_geom", "third_ankle_geom", (-1, -1), (-1, 1, 0), (-70, -30)),
-    _Leg("right_back_leg", "aux_4", "rightback_leg_geom", "fourth_ankle_geom", (1, -1), (1, 1, 0), (30, 70)),
-)
-#: actuated joints in actuator order (HIRO's ant.xml).
-ACTUATOR_JOINTS: tuple[str, ...] = tuple(f"{kind}_{k}" for k in (4, 1, 2, 3) for kind in ("hip", "ankle"))
-
-
-@dataclasses.dataclass(frozen=True)
-class WallBox:
-    """A static box wall: centre ``pos`` and half-sizes ``size`` (MuJoCo's box convention), both (x, y, z)."""
-
-    name: str
-    pos: tuple[float, float, float]
-    size: tuple[float, float, float]
-
-    def contains_xy(self, xy: Sequence[float], margin: float = 0.0) -> bool:
-        """Whether the point ``xy`` lies in the wall's footprint grown by ``margin`` on every side."""
-        return all(abs(float(xy[k]) - self.pos[k]) <= self.size[k] + margin for k in range(2))
-
-
-def _robot_cell(structure: Sequence[Sequence[int | str]]) -> tuple[int, int]:
-    for i, row in enumerate(structure):
-        for j, c in enumerate(row):
-            if c == "r":
-                return i, j
-    raise ValueError("maze structure has no robot cell 'r'")
-
-
-def maze_cell_center(
-    i: int, j: int, structure: Sequence[Sequence[int | str]] = U_MAZE, scaling: float = MAZE_SIZE_SCALING
-) -> tuple[float, float]:
-    """World (x, y) of the centre of cell (row i, column j): ``(j·s − j_r·s, i·s − i_r·s)``, robot cell at 0."""
-    ri, rj = _robot_cell(structure)
-    return (j - rj) * scaling, (i - ri) * scaling
-
-
-def maze_walls(
-    structure: Sequence[Sequence[int | str]] = U_MAZE,
-    scaling: float = MAZE_SIZE_SCALING,
-    height: float = MAZE_HEIGHT,
-) -> tuple[WallBox, ...]:
-    """One box per wall cell (value 1) of ``structure``: half-sizes ``(s/2, s/2, h·s/2)`` at ``z = h·s/2``.
-
-    For the U-maze (s = 8, h = 0.5) these are 8×8×4 blocks; the free cells are centred at (0,0), (8,0), (16,0),
-    (16,8), (16,16), (8,16), (0,16), i.e. the free area is [−4, 20]² minus the block x ∈ [−4, 12], y ∈ [4, 12].
-    """
-    walls = []
-    for i, row in enumerate(structure):
-        for j, c in enumerate(row):
-            if c == 1:
-                x, y = maze_cell_center(i, j, structure, scaling)
-                walls.append(
-                    WallBox(
-                        f"block_{i}_{j}",
-                        (x, y, height / 2 * scaling),
-                        (0.5 * scaling, 0.5 * scaling, height / 2 * scaling),
-                    )
-                )
-            elif c not in (0, "r"):
-                raise ValueError(
-                    f"unsupported maze cell {c!r} at ({i}, {j}); only 0, 1 and 'r' are static cells"
-                )
-    return tuple(walls)
-
-
-def gather_walls(activity_range: float = GATHER_ACTIVITY_RANGE) -> tuple[WallBox, ...]:
-    """The four gather walls at ``±(r + 1)``, half-sizes ``(r + 1.5, 0.5, 1)`` (HRAC: ±11, 11.5 × 0.5 × 1)."""
-    d = activity_range + 1.0
-    long = d + 0.5
-    return (
-        WallBox("wall1", (0.0, -d, 0.0), (long, 0.5, 1.0)),
-        WallBox("wall2", (0.0, d, 0.0), (long, 0.5, 1.0)),
-        WallBox("wall3", (-d, 0.0, 0.0), (0.5, long, 1.0)),
-        WallBox("wall4", (d, 0.0, 0.0), (0.5, long, 1.0)),
-    )
-
-
-def _mjcf() -> Any:
-    """``dm_control.mjcf``, imported on first use: its import drags in a renderer probe that warns without X11."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*DISPLAY environment variable is missing.*")
-        from dm_control import mjcf
-
-    return mjcf
-
-
-def build_ant_arena(walls: Sequence[WallBox] = (), model_name: str = "hiro_ant") -> Any:
-    """The HIRO ant on a floor with static ``walls``, as a ``dm_control.mjcf.RootElement``.
-
-    See the module docstring for every value; they are the reference ant.xml's, written out here.
-    """
-    mjcf = _mjcf()
-    root = mjcf.RootElement(model=model_name)
-    root.compiler.angle = "degree"
-    root.compiler.inertiafromgeom = "true"
-    root.option.timestep = TIMESTEP
-    root.option.integrator = "RK4"
-    root.default.joint.limited = "true"
-    root.default.joint.armature = 1.0
-    root.default.joint.damping = 1.0
-    g = root.default.geom
-    g.conaffinity, g.condim, g.density = 0, 3, 5.0
-    g.friction, g.margin = [1.0, 0.5, 0.5], 0.01
-    g.solref, g.solimp = [0.02, 1.0], [0.8, 0.8, 0.01]
-    g.rgba = [0.8, 0.6, 0.4, 1.0]
-
-    root.asset.add(
-        "texture", type="skybox", builtin="gradient", width=100, height=100, rgb1=[1, 1, 1], rgb2=[0, 0, 0]
-    )
-    root.asset.add(
-        "texture",
-        name="texplane",
-        type="2d",
-        builtin="checker",
-        width=100,
-        height=100,
-        rgb1=[0, 0, 0],
-        rgb2=[0.8, 0.8, 0.8],
-    )
-    plane = root.asset.add(
-        "material",
-        name="MatPlane",
-        texture="texplane",
-        shininess=1,
-        texrepeat=[60, 60],
-        specular=1,
-        reflectance=0.5,
-    )
-    wb = root.worldbody
-    wb.add(
-        "light",
-        directional="true",
-        cutoff=100,
-        exponent=1,
-        diffuse=[1, 1, 1],
-        specular=[0.1, 0.1, 0.1],
-        pos=[0, 0, 1.3],
-        dir=[0, 0, -1.3],
-    )
-    wb.add(
-        "geom",
-        name="floor",
-        type="plane",
-        pos=[0, 0, 0],
-        size=[FLOOR_HALF_SIZE, FLOOR_HALF_SIZE, FLOOR_HALF_SIZE],
-        conaffinity=1,
-        condim=3,
-        material=plane,
-        rgba=[0.8, 0.9, 0.8, 1],
-    )
-
-    torso = wb.add("body", name="torso", pos=[0, 0, TORSO_HEIGHT])
-    torso.add("geom", name="torso_geom", type="sphere", size=[0.25], pos=[0, 0, 0])
-    torso.add(
-        "joint", name="root", type="free", limited="false", pos=[0, 0, 0], margin=0.01, armature=0, damping=0
-    )
-    joints = {}
-    for k, (leg, aux, thigh, foot, (sx, sy), ankle_axis, ankle_range) in enumerate(_LEGS, start=1):
-        leg_body = torso.add("body", name=leg, pos=[0, 0, 0])
-        leg_body.add(
-            "geom", name=f"aux_{k}_geom", type="capsule", size=[0.08], fromto=[0, 0, 0, 0.2 * sx, 0.2 * sy, 0]
-        )
-        hip_body = leg_body.add("body", name=aux, pos=[0.2 * sx, 0.2 * sy, 0])
-        joints[f"hip_{k}"] = hip_body.add(
-            "joint", name=f"hip_{k}", type="hinge", pos=[0, 0, 0], axis=[0, 0, 1], range=[-30, 30]
-        )
-        hip_body.add("geom", name=thigh, type="capsule", size=[0.08], fromto=[0, 0, 0, 0.2 * sx, 0.2 * sy, 0])
-        foot_body = hip_body.add("body", name=f"foot_{k}", pos=[0.2 * sx, 0.2 * sy, 0])
-        joints[f"ankle_{k}"] = foot_body.add(
-            "joint",
-            name=f"ankle_{k}",
-            type="hinge",
-            pos=[0, 0, 0],
-            axis=list(ankle_axis),
-            range=list(ankle_range),
-        )
-        foot_body.add("geom", name=foot, type="capsule", size=[0.08], fromto=[0, 0, 0, 0.4 * sx, 0.4 * sy, 0])
-    for name in ACTUATOR_JOINTS:
-        root.actuator.add(
-            "motor",
-            name=name,
-            joint=joints[name],
-            ctrllimited="true",
-            ctrlrange=[-CTRL_LIMIT, CTRL_LIMIT],
-            gear=[1],
-        )
-
-    for w in walls:
-        wb.add(
-            "geom",
-            name=w.name,
-            type="box",
-            pos=list(w.pos),
-            size=list(w.size),
-            contype=1,
-            conaffinity=1,
-            condim=3,
-            rgba=[0.4, 0.4, 0.4, 1],
-        )
-    return root
-
-
-@functools.lru_cache(maxsize=16)
-def ant_arena_xml(walls: tuple[WallBox, ...] = ()) -> str:
-    """The MJCF text of :func:`build_ant_arena` (cached per wall set)."""
-    return build_ant_arena(walls).to_xml_string()
-
-
-def ant_arena_model(walls: Sequence[WallBox] = ()) -> mujoco.MjModel:
-    """A freshly compiled ``mujoco.MjModel`` of the ant with ``walls`` (a new model each call, safe to mutate)."""
-    return mujoco.MjModel.from_xml_string(ant_arena_xml(tuple(walls)))
 
 
 def sample_reset_state(

@@ -7,8 +7,8 @@ over the N gymnasium envs and builds one ``[N]`` TensorDict.
 
 Why not :class:`torchrl.envs.SerialEnv` / :class:`~torchrl.envs.ParallelEnv`: Meta-World has no batched physics, so
 the N envs step one after another anyway; on the 2 shared cores here ParallelEnv(2) and SerialEnv(2) were both slower
-than one env (design/environments.md Q6), SerialEnv pays TorchRL's per-step plumbing N times, and neither can save
-its sub-envs' MuJoCo state, which the resumable trainer needs (``runtime_state``/``load_runtime_state``, read by
+than one env, SerialEnv pays TorchRL's per-step plumbing N times, and neither can save its sub-envs' MuJoCo state,
+which the resumable trainer needs (``runtime_state``/``load_runtime_state``, read by
 :func:`hrlfd.checkpoint.env_runtime_state`).
 
 Seeding: sub-env i is ``make_metaworld_env(task, seed + i)``: its own 50 object/goal variations and pick order, so a
