@@ -8,20 +8,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from matplotlib.figure import Figure
 from matplotlib.image import imread
 
 from hrlfd import plots
 from hrlfd.plots import (
     group_runs,
-    mean_ci,
+    interval_note,
+    iqm,
+    iqm_interval,
+    plot_curve_groups,
     plot_heatmaps,
     plot_learning_curves,
     plot_paths,
     plot_runs,
     plot_single_curve,
     read_metrics,
+    read_metrics_csv,
     run_label,
-    t_quantile,
 )
 
 FRAMES = np.array([0.0, 1000.0, 2000.0, 3000.0])
@@ -95,74 +99,142 @@ def _assert_png(path: Path | None, min_bytes: int = 5000) -> None:
 def captured(monkeypatch: pytest.MonkeyPatch) -> list:
     """The figures the plotting functions save, for inspection."""
     figs: list = []
-    real_save = plots._save
+    real_savefig = Figure.savefig
 
-    def save(fig, out_path):
+    def savefig(fig, *args, **kwargs):
         figs.append(fig)
-        return real_save(fig, out_path)
+        return real_savefig(fig, *args, **kwargs)
 
-    monkeypatch.setattr(plots, "_save", save)
+    monkeypatch.setattr(Figure, "savefig", savefig)
     return figs
 
 
 # ---------------------------------------------------------------------------------------------- statistics
-def test_t_quantile_table_and_expansion() -> None:
-    assert t_quantile(1) == pytest.approx(12.706205, abs=1e-6)
-    assert t_quantile(2) == pytest.approx(4.302653, abs=1e-6)
-    assert t_quantile(30) == pytest.approx(2.042272, abs=1e-6)
-    assert t_quantile(31) == pytest.approx(2.039513, abs=1e-5)
-    assert t_quantile(100) == pytest.approx(1.983972, abs=1e-5)
-    assert t_quantile(10**6) == pytest.approx(1.959964, abs=1e-5)
-    with pytest.raises(ValueError):
-        t_quantile(0)
+def _ragged_curves(
+    rng: np.random.Generator, n_runs: int, n_points: int
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Runs with different frame ranges and values in [0, 1], so that the seeds per grid point vary."""
+    curves = []
+    for _ in range(n_runs):
+        lo, hi = sorted(rng.integers(0, n_points, size=2))
+        frames = np.arange(lo, hi + 1) * 100.0
+        curves.append((frames, rng.random(frames.size) ** 3))
+    return curves
 
 
-def test_mean_ci_known_numbers() -> None:
+def test_public_api() -> None:
+    from hrlfd.plots import mark_start_goal, maze_start_goal, save_figure, style_maze_axes
+
+    assert {"mark_start_goal", "maze_start_goal", "save_figure", "style_maze_axes"} <= set(plots.__all__)
+    assert all(callable(f) for f in (mark_start_goal, maze_start_goal, save_figure, style_maze_axes))
+    assert all(hasattr(plots, name) for name in plots.__all__)
+    assert not hasattr(plots, "mean_ci") and not hasattr(plots, "t_quantile")
+
+
+def test_iqm_is_rliables_interquartile_mean_per_grid_point() -> None:
+    from rliable import metrics
+
+    x = np.random.default_rng(0).standard_normal((11, 6))
+    x[0] = 100.0  # an outlier run, trimmed away
+    np.testing.assert_allclose(iqm(x), [metrics.aggregate_iqm(x[:, j]) for j in range(6)], rtol=1e-12)
+    assert np.all(np.abs(iqm(x)) < 2.0)
+    for n in (1, 2, 3):  # n < 4: nothing trimmed
+        np.testing.assert_allclose(iqm(x[1 : 1 + n]), x[1 : 1 + n].mean(0), rtol=1e-12)
+    np.testing.assert_allclose(iqm(np.array([[0.0], [1.0], [5.0], [9.0]])), [3.0])  # middle two of four
+
+
+def test_iqm_interval_known_numbers() -> None:
     grid = np.array([0.0, 1.0])
-    curves = [(np.array([0.0, 1.0]), np.array([v, v])) for v in (1.0, 2.0, 3.0)]
-    mean, lo, hi = mean_ci(curves, grid)
-    half = 4.302653 * 1.0 / math.sqrt(3)  # s = 1, n = 3
-    np.testing.assert_allclose(mean, [2.0, 2.0])
-    np.testing.assert_allclose(lo, [2.0 - half, 2.0 - half], atol=1e-6)
-    np.testing.assert_allclose(hi, [2.0 + half, 2.0 + half], atol=1e-6)
+    curves = [(np.array([0.0, 1.0]), np.array([v, v])) for v in range(10)]
+    center, lo, hi = iqm_interval(curves, grid)
+    np.testing.assert_allclose(center, [4.5, 4.5])  # mean of 2..7
+    assert np.all((lo > 0.0) & (lo < 4.5) & (hi > 4.5) & (hi < 9.0))
+    # the batched bootstrap agrees with rliable's own, one resample at a time
+    from rliable import library as rly
+
+    np.random.seed(1)
+    ref = rly.StratifiedBootstrap(np.arange(10.0)[:, None]).conf_int(iqm, reps=2000, method="percentile")
+    np.testing.assert_allclose([lo[0], hi[0]], ref[:, 0], atol=0.3)
+    three = [(np.array([0.0, 1.0]), np.array([v, v])) for v in (1.0, 2.0, 3.0)]
+    center, lo, hi = iqm_interval(three, grid)
+    np.testing.assert_allclose(center, [2.0, 2.0])
+    assert np.all((lo >= 1.0) & (lo < 2.0) & (hi > 2.0) & (hi <= 3.0))
 
 
-def test_mean_ci_single_seed_has_zero_width() -> None:
-    grid = np.array([0.0, 5.0, 10.0])
-    mean, lo, hi = mean_ci([(np.array([0.0, 10.0]), np.array([1.0, 3.0]))], grid)
-    np.testing.assert_allclose(mean, [1.0, 2.0, 3.0])
-    np.testing.assert_array_equal(lo, mean)
-    np.testing.assert_array_equal(hi, mean)
+def test_iqm_interval_stays_within_the_seeds_range() -> None:
+    """At every grid point: min ≤ lo ≤ IQM ≤ hi ≤ max of the seeds' values there; one seed: lo = hi."""
+    rng = np.random.default_rng(3)
+    for n_runs in (2, 3, 5, 10):
+        curves = _ragged_curves(rng, n_runs, 40)
+        grid = np.arange(-2, 42) * 100.0
+        center, lo, hi = iqm_interval(curves, grid, reps=500)
+        ys = np.stack([plots.intervals.interp_curve(f, v, grid) for f, v in curves])
+        n = np.isfinite(ys).sum(0)
+        some = n > 0
+        assert np.all(np.isnan(center[~some]) & np.isnan(lo[~some]) & np.isnan(hi[~some]))
+        ymin, ymax = np.nanmin(ys[:, some], 0), np.nanmax(ys[:, some], 0)
+        eps = 1e-12
+        assert np.all(ymin - eps <= lo[some]) and np.all(hi[some] <= ymax + eps)
+        assert np.all(lo[some] <= center[some] + eps) and np.all(center[some] <= hi[some] + eps)
+        one = n == 1
+        np.testing.assert_array_equal(lo[one], center[one])
+        np.testing.assert_array_equal(hi[one], center[one])
+        np.testing.assert_allclose(center[one], np.nanmax(ys[:, one], 0))
 
 
-def test_mean_ci_interpolates_only_within_each_run() -> None:
+def test_iqm_interval_of_a_rare_success_stays_in_zero_one() -> None:
+    """One seed of five succeeds: mean ± t·s/√n would reach below 0 and above 1, the bootstrap does not."""
+    frames = np.array([0.0, 1.0])
+    curves = [(frames, np.full(2, v)) for v in (0.0, 0.0, 0.0, 0.0, 1.0)]
+    _, lo, hi = iqm_interval(curves, frames)
+    np.testing.assert_array_equal(lo, [0.0, 0.0])
+    assert np.all((hi > 0.0) & (hi <= 1.0))
+
+
+def test_iqm_interval_is_reproducible_and_leaves_numpy_global_state() -> None:
+    curves = _ragged_curves(np.random.default_rng(5), 10, 100)
+    grid = np.arange(100) * 100.0
+    np.random.seed(123)
+    state = np.random.get_state()[1].copy()
+    first = iqm_interval(curves, grid)
+    assert np.array_equal(np.random.get_state()[1], state)
+    again = iqm_interval(curves, grid)
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(a, b)
+    other = iqm_interval(curves, grid, seed=1)
+    np.testing.assert_array_equal(other[0], first[0])  # the IQM itself does not depend on the seed
+    assert not np.array_equal(np.nan_to_num(other[1]), np.nan_to_num(first[1]))
+
+
+def test_iqm_interval_interpolates_only_within_each_run() -> None:
     a = (np.array([0.0, 100.0]), np.array([0.0, 10.0]))
     b = (np.array([50.0, 0.0]), np.array([10.0, 0.0]))  # unsorted, shorter range
     grid = np.array([-10.0, 0.0, 25.0, 50.0, 75.0, 100.0, 150.0])
-    mean, lo, hi = mean_ci([a, b], grid)
-    assert np.isnan(mean[0]) and np.isnan(mean[-1])
+    center, lo, hi = iqm_interval([a, b], grid)
+    assert np.isnan(center[0]) and np.isnan(center[-1])
     assert np.isnan(lo[0]) and np.isnan(hi[-1])
-    # at 25: a = 2.5, b = 5 → mean 3.75, s = 1.25·√2, t(1) = 12.706205
-    assert mean[2] == pytest.approx(3.75)
-    half = 12.706205 * (1.25 * math.sqrt(2)) / math.sqrt(2)
-    assert hi[2] - mean[2] == pytest.approx(half, rel=1e-6)
-    assert mean[2] - lo[2] == pytest.approx(half, rel=1e-6)
+    assert center[2] == pytest.approx(3.75)  # at 25: a = 2.5, b = 5
+    assert 2.5 <= lo[2] < 3.75 < hi[2] <= 5.0
     # at 75 and 100 only run a covers the grid: its value, zero width
-    np.testing.assert_allclose(mean[4:6], [7.5, 10.0])
-    np.testing.assert_array_equal(lo[4:6], mean[4:6])
-    np.testing.assert_array_equal(hi[4:6], mean[4:6])
+    np.testing.assert_allclose(center[4:6], [7.5, 10.0])
+    np.testing.assert_array_equal(lo[4:6], center[4:6])
+    np.testing.assert_array_equal(hi[4:6], center[4:6])
 
 
-def test_mean_ci_drops_nan_points_and_rejects_bad_input() -> None:
+def test_iqm_interval_drops_nan_points_and_rejects_bad_input() -> None:
     f = np.array([0.0, 1.0, 2.0])
-    mean, _, _ = mean_ci([(f, np.array([0.0, np.nan, 4.0]))], np.array([1.0]))
-    assert mean[0] == pytest.approx(2.0)  # interpolated across the missing value
-    mean, _, _ = mean_ci([(f, np.full(3, np.nan))], np.array([1.0]))
-    assert np.isnan(mean[0])
+    center, _, _ = iqm_interval([(f, np.array([0.0, np.nan, 4.0]))], np.array([1.0]))
+    assert center[0] == pytest.approx(2.0)  # interpolated across the missing value
+    center, _, _ = iqm_interval([(f, np.full(3, np.nan))], np.array([1.0]))
+    assert np.isnan(center[0])
     with pytest.raises(ValueError):
-        mean_ci([], np.array([1.0]))
+        iqm_interval([], np.array([1.0]))
     with pytest.raises(ValueError):
-        mean_ci([(f, np.zeros(2))], np.array([1.0]))
+        iqm_interval([(f, np.zeros(2))], np.array([1.0]))
+    with pytest.raises(ValueError):
+        iqm_interval([(f, f)], np.zeros((2, 2)))
+    with pytest.raises(ValueError):
+        iqm_interval([(f, f)], f, reps=0)
 
 
 # -------------------------------------------------------------------------------------------------------- io
@@ -181,6 +253,18 @@ def test_read_metrics_floats_and_nan(tmp_path: Path) -> None:
     assert list(m) == HEADER and all(v.size == 0 for v in m.values())
     with pytest.raises(FileNotFoundError):
         read_metrics(tmp_path / "missing")
+
+
+def test_read_metrics_csv_reads_a_renamed_copy(tmp_path: Path) -> None:
+    d = _write_run(tmp_path, "r", algo="rbrs", seed=1, demo=None)
+    copy = tmp_path / "mc5_rbrs-s1.csv"
+    copy.write_text((d / "metrics.csv").read_text())
+    from_file, from_dir = read_metrics_csv(copy), read_metrics(d)
+    assert list(from_file) == list(from_dir) == HEADER
+    for name in HEADER:
+        np.testing.assert_array_equal(from_file[name], from_dir[name])
+    with pytest.raises(FileNotFoundError):
+        read_metrics_csv(tmp_path / "missing.csv")
 
 
 def test_group_runs_labels_and_seed_counts(runs: list[Path], tmp_path: Path) -> None:
@@ -218,15 +302,122 @@ def test_learning_curves_figure(runs: list[Path], tmp_path: Path, captured: list
     np.testing.assert_allclose(lines["threshold 5.5"].get_ydata(), [5.5, 5.5])
     assert len(ax.collections) == 2  # one shaded band per group
     band = ax.collections[1].get_paths()[0].vertices[:, 1]
-    half = 4.302653 / math.sqrt(3)
-    assert band.max() == pytest.approx(FRAMES[-1] / 1000 + 1 + half, abs=1e-5)
-    assert band.min() == pytest.approx(1 - half, abs=1e-5)
+    # rbrs's seeds give frames / 1000 + {0, 1, 2}: the band stays within them
+    assert band.min() >= 0.0 and band.max() <= FRAMES[-1] / 1000 + 2
+    curves = [(FRAMES, FRAMES / 1000 + s) for s in range(3)]
+    _, lo, hi = iqm_interval(curves, FRAMES)
+    np.testing.assert_allclose(np.unique(band), np.unique(np.r_[lo, hi]))  # the band is [lo, hi]
     assert "eval_reward" in ax.get_title()
+    assert interval_note() == "IQM, 95% stratified-bootstrap CI (rliable)"
+    assert ax.get_title().endswith(interval_note())
+
+
+def test_learning_curves_rare_success_band_in_zero_one(tmp_path: Path, captured: list) -> None:
+    rows = [[f, 0, 1.0, 0.0, ""] for f in FRAMES]
+    runs = [_write_run(tmp_path, f"r{s}", algo="rbrs", seed=s, demo=None, rows=rows) for s in range(4)]
+    hit = [[f, 0, 1.0, float(f >= 2000), ""] for f in FRAMES]
+    runs.append(_write_run(tmp_path, "r4", algo="rbrs", seed=4, demo=None, rows=hit))
+    plot_learning_curves(runs, tmp_path / "success.png", metric="eval_success")
+    ax = captured[-1].axes[0]
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["rbrs (n=5)"]
+    band = ax.collections[0].get_paths()[0].vertices[:, 1]
+    assert band.min() == 0.0 and 0.0 < band.max() <= 1.0
+
+
+def test_learning_curves_one_seed_has_no_band(runs: list[Path], tmp_path: Path, captured: list) -> None:
+    plot_learning_curves(runs[:1], tmp_path / "one.png")
+    ax = captured[-1].axes[0]
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["rbrs (maze_q4) (n=1)"]
+    assert not ax.collections
+    np.testing.assert_allclose(ax.get_lines()[0].get_ydata(), FRAMES / 1000)
+    assert "no interval" in ax.get_title() and "CI" not in ax.get_title()
+
+
+def test_learning_curves_figure_is_reproducible(runs: list[Path], tmp_path: Path, captured: list) -> None:
+    plot_learning_curves(runs, tmp_path / "a.png", metric="eval_success")
+    plot_learning_curves(runs, tmp_path / "b.png", metric="eval_success")
+    first, second = (fig.axes[0].collections for fig in captured)
+    assert len(first) == len(second) == 2
+    for a, b in zip(first, second):
+        np.testing.assert_array_equal(a.get_paths()[0].vertices, b.get_paths()[0].vertices)
 
 
 def test_learning_curves_missing_metric_raises(runs: list[Path], tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no_such_metric"):
         plot_learning_curves(runs, tmp_path / "x.png", metric="no_such_metric")
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_curve_groups_legend_band_and_title(tmp_path: Path, captured: list) -> None:
+    """Curves given directly: n per group in the legend, the band inside the seeds' range, groups in order."""
+    rng = np.random.default_rng(7)
+    frames = np.arange(20) * 100.0
+    success = [(frames, (rng.random(20) < 0.2).astype(float)) for _ in range(5)]  # rare successes in {0, 1}
+    one = [(frames, np.linspace(0.0, 1.0, 20))]
+    with_nan = (np.r_[frames, np.nan], np.r_[np.full(20, 0.5), 1.0])  # the non-finite point is dropped
+    groups = {
+        "z rare": success,
+        "a one seed": one,
+        "empty": [],
+        "nan": [with_nan, (frames, np.full(20, np.nan))],
+    }
+    out = plot_curve_groups(groups, tmp_path / "g.png", metric="eval_success", threshold=0.8, title="door")
+    _assert_png(out)
+    ax = captured[-1].axes[0]
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert texts == ["z rare (n=5)", "a one seed (n=1)", "nan (n=1)", "threshold 0.8"]  # given order kept
+    assert [ln.get_color() for ln in ax.get_lines()[:3]] == ["C0", "C1", "C3"]  # "empty" keeps its slot
+    assert ax.get_title() == f"door\n{interval_note()}" and ax.get_ylabel() == "eval_success"
+    (band,) = ax.collections  # only the group of 5 has a band
+    y = band.get_paths()[0].vertices[:, 1]
+    assert y.min() >= 0.0 and y.max() <= 1.0
+    _, lo, hi = iqm_interval(success, frames)
+    np.testing.assert_allclose(np.unique(y), np.unique(np.r_[lo, hi]))
+    np.testing.assert_allclose(ax.get_lines()[2].get_ydata(), np.full(20, 0.5))
+
+
+def test_curve_groups_default_title_one_seed_and_errors(tmp_path: Path, captured: list) -> None:
+    f = np.array([0.0, 1.0, 2.0])
+    plot_curve_groups({"only": [(f, f + 1.0)]}, tmp_path / "a.png", log_y=True)
+    ax = captured[-1].axes[0]
+    assert ax.get_title() == "eval_reward vs frames\none seed per group: no interval"
+    assert not ax.collections and ax.get_yscale() == "log"
+    with pytest.raises(ValueError, match="no group"):
+        plot_curve_groups({"a": [], "b": [(f, np.full(3, np.nan))]}, tmp_path / "b.png")
+    with pytest.raises(ValueError, match="differ in length"):
+        plot_curve_groups({"a": [(f, f[:2])]}, tmp_path / "c.png")
+    assert not (tmp_path / "b.png").exists() and not (tmp_path / "c.png").exists()
+
+
+def test_curves_from_csv_script(runs: list[Path], tmp_path: Path, captured: list) -> None:
+    """benchmarks/curves_from_csv.py on renamed copies draws what plot_learning_curves draws from the runs."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "curves_from_csv.py"
+    spec = importlib.util.spec_from_file_location("curves_from_csv", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    rows = tmp_path / "rows"
+    rows.mkdir()
+    for d in runs:
+        (rows / f"mc5_{d.name}.csv").write_text((d / "metrics.csv").read_text())
+    groups = ["--group", f"hrl0={rows}/mc5_hrl0_s*.csv", "--group", f"rbrs (maze_q4)={rows}/mc5_rbrs_s?.csv"]
+    title = ["--title", "eval_reward vs frames (maze)"]
+    out = script.main(["--out", str(tmp_path / "csv.png"), "--threshold", "5.5", *title, *groups])
+    _assert_png(out)
+    plot_learning_curves(runs, tmp_path / "dirs.png", threshold=5.5)
+    from_csv, from_dirs = (fig.axes[0] for fig in captured)
+    assert from_csv.get_title() == from_dirs.get_title()
+    texts = [t.get_text() for t in from_csv.get_legend().get_texts()]
+    assert texts == [t.get_text() for t in from_dirs.get_legend().get_texts()]
+    for a, b in zip(from_csv.collections, from_dirs.collections, strict=True):
+        np.testing.assert_array_equal(a.get_paths()[0].vertices, b.get_paths()[0].vertices)
+    with pytest.raises(SystemExit):
+        script.main(["--out", str(tmp_path / "x.png"), "--group", f"none={rows}/nothing*.csv"])
+    with pytest.raises(ValueError, match="no_such_metric"):
+        script.main(
+            ["--out", str(tmp_path / "x.png"), "--metric", "no_such_metric", "--group", f"a={rows}/*.csv"]
+        )
     assert not (tmp_path / "x.png").exists()
 
 
