@@ -1,22 +1,25 @@
-"""Ant Maze training at HRAC's update schedule: the whole loop against its two irreducible parts, in one run.
+"""Ant Maze training at HRAC's update schedule: the whole loop against its two irreducible parts, in one process.
 
-Three measurements, one process, the same agent:
+Three measurements, the same agent:
 
-1. **training** — the real ``hrlfd.recipes.hrl_continuous`` recipe on ``ant_maze`` (TorchRL ``Collector`` over the batched
-   ``mujoco.batch`` env, the two-level policy, transforms, buffers, ψ graph, numerics guard) for ``--frames`` frames
-   at HRAC's schedule: per 500-step episode 500 controller and 50 manager TD3 iterations, batch 128. The clock runs
-   from the first collector batch to the last (no evaluation, no checkpoint in the window; both are off the
-   schedule being measured: the one evaluation comes after the last batch, checkpoints are skipped), and counts
-   the updates done in that window.
+1. **training** — a real ``ant_maze`` run (``registry.recipe_module("ant_maze").train``: TorchRL ``Collector``
+   over the batched ``mujoco.batch`` env, the two-level policy, transforms, buffers, ψ graph, numerics guard) of
+   ``--frames`` frames at HRAC's schedule: per 500-step episode 500 controller and 50 manager TD3 iterations, batch
+   128. The clock runs from the first collector batch to the last: it reads the time at the run's
+   :meth:`hrlfd.run.checkpointer.Checkpointer.boundary`, which the recipe calls after every batch (no evaluation,
+   no checkpoint in the window: the one evaluation comes after the last batch, ``checkpoint_every=0`` leaves only
+   the first and the final checkpoint). The updates done in the window are the Adam step counts of the run's state
+   at its first batch and of its final checkpoint (one critic step per update); ``phases_s`` is the window's split by the run's own phase timers
+   (TorchRL's ``timeit``: ``collect``, ``update``, ``adjacency``, ``checkpoint``).
 2. **updates alone** — exactly that many controller and manager updates (``controller_td3_step`` /
-   ``manager_update``, our loss modules and fused-Adam optimizers, off-policy correction included), on the buffers
-   the training filled, with nothing else running.
+   ``manager_update``, our loss modules and fused-Adam optimizers, off-policy correction included), on the
+   networks, optimizers and buffers of the run's final checkpoint, with nothing else running.
 3. **physics alone** — the same number of env-steps of the raw ``mujoco.batch.Batch`` (N ants, frame skip 5, random
    ±30 actions).
 
-Target (the Ant issue): training ≤ 1.25 × (updates + physics). On a shared machine the phases see different loads;
-``updates_in_loop_s`` (the same update calls timed inside the training window) and ``rest_of_loop_s`` separate
-the loop's own cost from that noise. Run:
+Target: training ≤ 1.25 × (updates + physics). On a shared machine the phases see different loads;
+``updates_in_loop_s`` (the run's ``update`` phase inside the window: the same updates, buffer samples included) and
+``rest_of_loop_s`` separate the loop's own cost from that noise. Run:
 
     python benchmarks/ant_training_overhead.py [--frames 4000] [--num-envs 4] [--hidden 300]
 """
@@ -32,16 +35,31 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import torch
+from torchrl import timeit
 
+from hrlfd.agents.continuous import (
+    correction_transform,
+    make_buffers,
+    make_losses,
+    make_optimizers,
+    manager_update,
+)
+from hrlfd.checkpoint import load_checkpoint
 from hrlfd.envs.ant_maze import AntMazeEnv
-from hrlfd.recipes import hrl_continuous as recipe
-from hrlfd.registry import build_config
+from hrlfd.evaluate import load_run_agent
+from hrlfd.registry import build_config, recipe_module
 from hrlfd.run.checkpointer import Checkpointer
+from hrlfd.training import controller_td3_step
 
 
-def timed_training(frames: int, num_envs: int, hidden: int, run_dir: Path):
-    """Train; return (trainer, seconds, frames, controller updates, manager updates, seconds inside the update
-    calls) of the timed window."""
+def adam_steps(state: dict, name: str) -> int:
+    """The step count of optimizer ``name`` in a run's ``state`` (0 before its first step)."""
+    states = list(state["optimizers"][name]["state"].values())
+    return int(states[0]["step"]) if states else 0
+
+
+def timed_training(recipe, frames: int, num_envs: int, hidden: int, run_dir: Path) -> dict:
+    """Train; return the window's seconds, frames, controller and manager updates and phase split."""
     cfg = build_config(
         "ant_maze",
         [
@@ -57,56 +75,56 @@ def timed_training(frames: int, num_envs: int, hidden: int, run_dir: Path):
             f"run_dir={run_dir}",
         ],
     )
-    box: dict = {"ctrl": 0, "man": 0, "in_loop": 0.0, "marks": []}
-    orig_ctrl, orig_man = recipe.controller_td3_step, recipe.manager_update
-    orig_init, orig_boundary = recipe.HRLContinuousRecipe.__init__, recipe.HRLContinuousRecipe._boundary
-    orig_ckpt = Checkpointer.save
+    marks: list[tuple[float, int, dict[str, float]]] = []
+    counted = ("ctrl_critic", "man_critic")
+    before: dict[str, int] = {}
+    boundary = Checkpointer.boundary
 
-    def counted(name: str, fn):
-        def wrapper(*a, **k):
-            box[name] += 1
-            t = time.perf_counter()
-            out = fn(*a, **k)
-            box["in_loop"] += time.perf_counter() - t
-            return out
+    def marked(self, frames, collector, state_fn, buffers):
+        if not marks:  # the window's start: the updates done so far, read before the clock starts
+            state = state_fn(None)
+            before.update({name: adam_steps(state, name) for name in counted})
+        marks.append((time.perf_counter(), frames, timeit.todict(percall=False)))
+        return boundary(self, frames, collector, state_fn, buffers)
 
-        return wrapper
-
-    def init(self, *a, **k):
-        orig_init(self, *a, **k)
-        box["trainer"] = self
-
-    def boundary(self, collector):
-        box["marks"].append((time.perf_counter(), self.frames, box["ctrl"], box["man"], box["in_loop"]))
-        return orig_boundary(self, collector)
-
-    recipe.controller_td3_step = counted("ctrl", orig_ctrl)
-    recipe.manager_update = counted("man", orig_man)
-    recipe.HRLContinuousRecipe.__init__, recipe.HRLContinuousRecipe._boundary = init, boundary
-
-    def no_checkpoint(self, frames, state, buffers):
-        self.info, self.last_frames = {"checkpoint_mb": 0.0, "checkpoint_s": 0.0}, frames
-
-    Checkpointer.save = no_checkpoint
+    timeit.erase()
+    Checkpointer.boundary = marked
     try:
         recipe.train(cfg)
     finally:
-        recipe.controller_td3_step, recipe.manager_update = orig_ctrl, orig_man
-        recipe.HRLContinuousRecipe.__init__, recipe.HRLContinuousRecipe._boundary = orig_init, orig_boundary
-        Checkpointer.save = orig_ckpt
-    (t0, f0, c0, m0, u0), (t1, f1, c1, m1, u1) = box["marks"][0], box["marks"][-1]
-    return box["trainer"], t1 - t0, f1 - f0, c1 - c0, m1 - m0, u1 - u0
+        Checkpointer.boundary = boundary
+    (t0, f0, p0), (t1, f1, p1) = marks[0], marks[-1]
+    final = load_checkpoint(run_dir)  # no update follows the last batch
+    ctrl, man = (adam_steps(final, name) - before[name] for name in counted)
+    return {
+        "seconds": t1 - t0,
+        "frames": f1 - f0,
+        "ctrl": ctrl,
+        "man": man,
+        "phases": {k: v - p0.get(k, 0.0) for k, v in p1.items() if k != "eval"},
+    }
 
 
-def timed_updates(trainer, n_ctrl: int, n_man: int) -> float:
-    """The same updates on the buffers the training filled (fresh samples each), nothing else."""
-    cfg, losses, opts, rbs = trainer.cfg, trainer.losses, trainer.opts, trainer.rbs
+def timed_updates(recipe, run_dir: Path, n_ctrl: int, n_man: int) -> tuple[float, int]:
+    """The same updates on the run's final networks, optimizers and buffers (fresh samples each), nothing else;
+    returns (seconds, the run's ``nthread``)."""
+    cpu = torch.device("cpu")
+    cfg, agent = load_run_agent(recipe, run_dir)
+    losses = make_losses(cfg, agent, None, cpu)
+    opts, rbs = make_optimizers(cfg, losses), make_buffers(cfg, cpu)
+    state = load_checkpoint(run_dir, rbs)
+    losses.manager.load_state_dict(state["modules"]["manager_loss"])
+    losses.controller.load_state_dict(state["modules"]["controller_loss"])
+    for name, opt in opts.items():
+        opt.load_state_dict(state["optimizers"][name])
+    if cfg.off_policy_correction:  # as in the recipe: the high-level buffer corrects its samples
+        rbs["hl_buffer"].append_transform(correction_transform(cfg, losses))
     t = time.perf_counter()
     for _ in range(n_ctrl):
-        recipe.controller_td3_step(losses, opts, rbs["ll_buffer"].sample(), cfg.ctrl_tau, "bench")
+        controller_td3_step(losses, opts, rbs["ll_buffer"].sample(), cfg.ctrl_tau, "bench")
     for _ in range(n_man):
-        recipe.manager_update(losses, opts, rbs["hl_buffer"].sample(), cfg, "bench")
-    return time.perf_counter() - t
+        manager_update(losses, opts, rbs["hl_buffer"].sample(), cfg, "bench")
+    return time.perf_counter() - t, cfg.nthread
 
 
 def timed_physics(frames: int, num_envs: int, nthread: int) -> float:
@@ -131,23 +149,25 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
     a = p.parse_args()
     torch.set_num_threads(1)
+    recipe = recipe_module("ant_maze")
     with tempfile.TemporaryDirectory() as tmp:
-        trainer, train_s, frames, n_ctrl, n_man, in_loop_s = timed_training(
-            a.frames, a.num_envs, a.hidden, Path(tmp) / "run"
-        )
-        updates_s = timed_updates(trainer, n_ctrl, n_man)
-    physics_s = timed_physics(frames, a.num_envs, trainer.cfg.nthread)
+        run_dir = Path(tmp) / "run"
+        run = timed_training(recipe, a.frames, a.num_envs, a.hidden, run_dir)
+        updates_s, nthread = timed_updates(recipe, run_dir, run["ctrl"], run["man"])
+    train_s, frames, in_loop_s = run["seconds"], run["frames"], run["phases"].get("update", 0.0)
+    physics_s = timed_physics(frames, a.num_envs, nthread)
     ratio = train_s / (updates_s + physics_s)
     result = {
         "frames_timed": frames,
-        "controller_updates": n_ctrl,
-        "manager_updates": n_man,
+        "controller_updates": run["ctrl"],
+        "manager_updates": run["man"],
         "training_s": round(train_s, 3),
         "updates_alone_s": round(updates_s, 3),
         "physics_alone_s": round(physics_s, 3),
         "ratio": round(ratio, 4),
         "updates_in_loop_s": round(in_loop_s, 3),  # diagnostic: the same updates timed inside the training
         "rest_of_loop_s": round(train_s - in_loop_s, 3),  # collection, policy, transforms, buffers, graph
+        "phases_s": {k: round(v, 3) for k, v in run["phases"].items()},
         "target": 1.25,
         "training_fps": round(frames / train_s, 1),
         "torch_threads": torch.get_num_threads(),

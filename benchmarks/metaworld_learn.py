@@ -12,8 +12,8 @@ With ``--jobs 1`` (the default) runs go one after the other in this process (a r
 ``--jobs N`` each task × seed is its own ``metaworld_learn.py`` process, N at a time, logging to
 ``--out/<run>.log``; SIGINT/SIGTERM reach every run. A finished run is not redone, and an interrupted one (SIGTERM
 saves a checkpoint) continues from its latest checkpoint when the same command is run again. The wall time in the
-table is this invocation's. Under the table, per task: the median over seeds of the frames to the issue's target
-(drawer ≥ 90 %, door ≥ 80 %), a seed that never reached it counting as ∞.
+table is this invocation's. Under the table, per task: the median over seeds of the frames to the target success
+rate (drawer ≥ 90 %, door ≥ 80 %), a seed that never reached it counting as ∞.
 
     python benchmarks/metaworld_learn.py --tasks drawer_open door_open --seeds 0 1 2 --frames 300000 --quality 1 \
         --protocol standard --jobs 6 --out runs/mw
@@ -32,9 +32,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import torch
-from maze_compare import median_ci  # the sibling benchmark's median with unreached seeds as ∞
+from maze_compare import median_inf  # the sibling benchmark's median with unreached seeds as ∞
 
-TARGET = {"drawer_open": 0.9, "door_open": 0.8}  # the issue's success targets
+TARGET = {"drawer_open": 0.9, "door_open": 0.8}  # target success rates
 
 
 def frames_to(rows: list[dict[str, str]], threshold: float) -> int | None:
@@ -174,12 +174,16 @@ def run_parallel(args: argparse.Namespace) -> list[dict[str, object]]:
 
 
 def medians(results: list[dict[str, object]]) -> str:
-    """Per task, the median over seeds of the frames to the issue's target (unreached = ∞)."""
+    """Per task, the median over seeds of the frames to the target success rate (unreached = ∞)."""
     lines = []
     for task in dict.fromkeys(r["task"] for r in results):
         rows = [r for r in results if r["task"] == task]
         xs = [math.nan if r["frames_to_target"] is None else float(r["frames_to_target"]) for r in rows]
-        lines.append(f"{task}: frames to ≥ {TARGET[task]:.0%}, median of {len(rows)} seeds: {median_ci(xs)}")
+        med, reached = median_inf(xs), sum(not math.isnan(x) for x in xs)
+        lines.append(
+            f"{task}: frames to ≥ {TARGET[task]:.0%}, median of {len(rows)} seeds: "
+            f"{'∞' if math.isinf(med) else f'{med:.0f}'} ({reached} reached)"
+        )
     return "\n".join(lines)
 
 

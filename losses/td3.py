@@ -3,8 +3,8 @@ r"""A lean TD3 loss (Fujimoto et al. 2018) for goal-conditioned levels.
 Extends :class:`torchrl.objectives.LossModule` with the same interface as TorchRL's ``TD3Loss`` (keys through
 ``set_keys``, separate :meth:`value_loss` and :meth:`actor_loss` returning ``(loss, metadata)``, ``forward``
 returning ``loss_*`` entries) but calls plain ``nn.Module`` networks on tensors: no vmap, no functional parameter
-swaps, no ``step_mdp``. On these small MLPs TorchRL's ``TD3Loss`` costs ≈1.6× the bare math (torchrl_notes §8);
-this one is the bare math plus key look-ups.
+swaps, no ``step_mdp``: on small MLPs that machinery costs more than the math it wraps; this one is the bare math
+plus key look-ups (timings: ``docs/results/micro_benchmarks.md``).
 
 .. math::
     y = r + \gamma (1 - \mathrm{term}) \min_{i=1,2} Q'_i(s', \mathrm{clip}(\pi'(s') + \mathrm{clip}(\epsilon, \pm c), a_{lo}, a_{hi})),

@@ -48,8 +48,8 @@ from hrlfd.envs.metaworld_env import (
 )
 
 #: quality → (action-noise std σ_q, delay probability p_q) per task; 5 is Meta-World's scripted expert itself.
-#: Levels 1 and 2 succeed in ≤ 70 % and ≈ 75–80 % of 500-step episodes (measured over 20 episodes, seed 0: door
-#: 0.40 / 0.80, drawer 0.30 / 0.75); door-open tolerates more noise than drawer-open, hence its noisier level 1.
+#: Level 1 is a suboptimal expert (≤ 70 % of 500-step episodes succeed, tested); door-open tolerates more noise than
+#: drawer-open, hence its noisier level 1 (measured rates: docs/results/metaworld/demo_quality.md).
 TASK_QUALITY_LEVELS: dict[str, dict[int, tuple[float, float]]] = {
     "door_open": {1: (1.2, 0.75), 2: (0.8, 0.6), 3: (0.5, 0.45), 4: (0.3, 0.3), 5: (0.0, 0.0)},
     "drawer_open": {1: (1.0, 0.7), 2: (0.8, 0.6), 3: (0.5, 0.45), 4: (0.3, 0.3), 5: (0.0, 0.0)},

@@ -319,7 +319,7 @@ def expert_hand_targets(task: str, observation: torch.Tensor) -> tuple[torch.Ten
     (``SawyerDrawerOpenV3Policy`` / ``SawyerDoorOpenV3Policy``, which step one observation at a time in numpy)
     share one phase logic (:class:`ExpertPhases`), written here as tensor ops over :data:`EXPERT_PHASES`. Used as
     an oracle manager, g = clip(x* − x_hand, ±σ), to test a controller apart from its manager
-    (``benchmarks/metaworld_oracle_manager.py``).
+    (``benchmarks/diagnostics/metaworld_oracle_manager.py``).
     """
     metaworld_env_name(task)
     spec = EXPERT_PHASES[task]

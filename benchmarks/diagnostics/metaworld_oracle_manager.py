@@ -14,10 +14,10 @@ steps, the run's manager critic Q_1(s, g) for g along ±σ on each axis and for 
 critic holds no preference there (it never saw what those subgoals lead to). With ``--buffer``, what that critic
 was trained on: per block of the run's high-level replay buffer, the share of k-step segments that moved the task
 object (the drawer handle, the door handle: observation[4:7]) by more than 0.5 and 2 cm, and the segments' mean and
-largest manager reward. It asserts nothing: it measures.
+largest manager reward. A diagnostic: it reads one run's checkpoint once and asserts nothing.
 
-    python benchmarks/metaworld_oracle_manager.py runs/mwln/runs/drawer_open-rbrs-q1-s0 --episodes 20
-    python benchmarks/metaworld_oracle_manager.py runs/fork/drawer-noise3 --buffer --block 4000
+    python benchmarks/diagnostics/metaworld_oracle_manager.py runs/mwln/runs/drawer_open-rbrs-q1-s0 --episodes 20
+    python benchmarks/diagnostics/metaworld_oracle_manager.py runs/fork/drawer-noise3 --buffer --block 4000
 """
 
 from __future__ import annotations
@@ -28,12 +28,15 @@ from pathlib import Path
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+from torchrl.envs import TransformedEnv
 
 from hrlfd.checkpoint import load_checkpoint
+from hrlfd.data.demo import load_demo
 from hrlfd.envs.metaworld_env import expert_hand_targets
 from hrlfd.evaluate import evaluate, load_run_agent
 from hrlfd.registry import recipe_module
 from hrlfd.run.directory import load_config
+from hrlfd.transforms import SubgoalTransition
 
 
 def oracle_subgoal(task: str, observation: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
@@ -71,15 +74,27 @@ class PController(TensorDictModuleBase):
 
 
 def manager_critic(cfg, agent, run_dir: Path, state: dict):
-    """The run's first manager critic with its weights from the checkpoint ``state`` (``load_agent`` restores the
-    policies only)."""
+    """The run's first manager critic with its weights from the checkpoint ``state`` (``load_run_agent`` restores
+    the policies only)."""
     from hrlfd.agents.continuous import make_losses
-    from hrlfd.recipes.hrl_continuous import load_task_demo
 
-    demo = load_task_demo(cfg, run_dir / "demo.pt") if cfg.uses_demo else None
+    demo = None
+    if cfg.uses_demo:
+        cfg.task.register_validators()
+        demo = load_demo(run_dir / "demo.pt", env_id=cfg.task.env_id)
     losses = make_losses(cfg, agent, demo, "cpu")
     losses.manager.load_state_dict(state["modules"]["manager_loss"])
     return agent.man_critics[0]
+
+
+def training_env(cfg, episodes: int, seed: int) -> TransformedEnv:
+    """``episodes`` training-protocol envs of the run's task (its horizon, no stop at success) with the subgoal
+    transition the two-level policy reads."""
+    task = cfg.task
+    return TransformedEnv(
+        task.base_env(cfg, episodes, seed, evaluate=False),
+        SubgoalTransition(cfg.k, task.goal_dim, relative=True),
+    )
 
 
 def buffer_object_moves(buffer, block: int) -> None:
@@ -114,23 +129,21 @@ def main() -> None:
     parser.add_argument("--block", type=int, default=4000, help="segments per row of --buffer")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    from hrlfd.recipes.hrl_continuous import make_env
-
     recipe = recipe_module(load_config(args.run_dir)["recipe"])
     cfg, agent = load_run_agent(recipe, args.run_dir)
-    task, seed, scale = cfg.task.name, cfg.seed + cfg.task.eval_seed_offset, agent.subgoal_scale
+    seed = cfg.seed + cfg.task.eval_seed_offset  # the run's own evaluation seed
+    task, scale, steps = cfg.task.name, agent.subgoal_scale, recipe.eval_steps(cfg)
     oracle = OracleManager(task, scale)
     policies = {
         "own manager + own controller": agent.eval_policy,
         "oracle manager + own controller": TensorDictSequential(oracle, agent.controller),
         "oracle manager + P-controller": TensorDictSequential(oracle, PController(task)),
     }
-    print(
-        f"{args.run_dir} ({task}): {args.episodes} held-out variations (seed {seed}), {cfg.eval_steps} steps"
-    )
+    print(f"{args.run_dir} ({task}): {args.episodes} held-out variations (seed {seed}), {steps} steps")
     for name, policy in policies.items():
         torch.manual_seed(seed)
-        res = evaluate(make_env(cfg, args.episodes, seed, evaluate=True), policy, cfg.eval_steps, goal_dim=3)
+        env, _ = recipe.make_eval_env(cfg, args.episodes, seed)
+        res = evaluate(env, policy, steps, goal_dim=3)
         print(f"  {name:32s} success {res.success:.2f}  steps to success {res.success_steps:.0f}")
 
     buffers = {}
@@ -140,7 +153,7 @@ def main() -> None:
         buffers["hl_buffer"] = make_buffers(cfg, torch.device("cpu"))["hl_buffer"]
     critic = manager_critic(cfg, agent, args.run_dir, load_checkpoint(args.run_dir, buffers))
     torch.manual_seed(seed)
-    env = make_env(cfg, args.episodes, seed, evaluate=False)
+    env = training_env(cfg, args.episodes, seed)
     with torch.no_grad():
         td = env.rollout(args.probe_at, agent.eval_policy, break_when_any_done=False)
         s = td["next", "observation"][:, -1]

@@ -2,11 +2,12 @@
 
 HRAC's success rate at G = (0, 16) reads 0 until the ant ends within 5 of G, so it says nothing about a run that
 already rounds both corners. This rolls out a run's latest checkpoint as its evaluation does (deterministic, the
-run's evaluation seed, 500 steps) and prints, per episode, the closest distance to G and the step it is reached at, the final distance, the route
-progress max_t ℓ(φ(s_t)) (arc length along the planner's cell route, :func:`hrlfd.data.ant_maze_planner.cell_route`,
-of the nearest route point; the route is 48 long) and the success rate. It asserts nothing: it measures.
+run's evaluation seed, 500 steps) and prints, per episode, the closest distance to G and the step it is reached
+at, the final distance, the route progress max_t ℓ(φ(s_t)) (arc length along the planner's cell route,
+:func:`hrlfd.data.ant_maze_planner.cell_route`, of the nearest route point; the route is 48 long) and the success
+rate. A diagnostic: it reads one run's checkpoint once and asserts nothing.
 
-    python benchmarks/ant_maze_progress.py runs/ant_maze-rbrs-q4-s0 --episodes 20
+    python benchmarks/diagnostics/ant_maze_progress.py runs/ant_maze-rbrs-q4-s0 --episodes 20
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import torch
 from hrlfd.data.ant_maze_planner import cell_route
 from hrlfd.envs.ant_maze import ANT_MAZE_EVAL_GOAL, ANT_MAZE_SUCCESS_DISTANCE
 from hrlfd.evaluate import evaluate, load_run_agent
+from hrlfd.registry import recipe_module
 
 
 def route_progress(xy: torch.Tensor, route: torch.Tensor, resolution: float = 0.1) -> torch.Tensor:
@@ -38,14 +40,12 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    import hrlfd.recipes.hrl_continuous as recipe
-    from hrlfd.recipes.hrl_continuous import make_env
-
+    recipe = recipe_module("ant_maze")
     cfg, agent = load_run_agent(recipe, args.run_dir)
-    seed = cfg.seed + cfg.task.eval_seed_offset
+    env, seed = recipe.make_eval_env(cfg, args.episodes, None)  # the run's own evaluation seed
     torch.manual_seed(seed)
     res = evaluate(
-        make_env(cfg, args.episodes, seed, evaluate=True), agent.eval_policy, cfg.eval_steps, goal_dim=2
+        env, agent.eval_policy, recipe.eval_steps(cfg), goal_dim=recipe.rollout_info(cfg)["goal_dim"]
     )
     goal = torch.tensor(ANT_MAZE_EVAL_GOAL, dtype=torch.float32)
     dist = (res.paths - goal).norm(dim=-1).masked_fill(~res.mask, float("inf"))

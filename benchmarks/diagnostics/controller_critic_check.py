@@ -8,9 +8,9 @@ actor π_l, then fit two fresh twin critics by TD3's target alone (no actor step
 once with the run's critic architecture made plain (HRAC's ``Linear–ReLU`` MLP) and once with ``Linear–LayerNorm–
 ReLU`` (``ctrl_critic_layer_norm``). π_l is fixed, so Q^π of every stored (s, g, a) lies in
 [min r^l / (1 − γ_l), 0]; a fit whose mean Q leaves that interval has diverged. Prints the mean Q every
-``--updates / 10`` updates and that bound. It asserts nothing: it measures.
+``--updates / 10`` updates and that bound. A diagnostic: it reads one run's checkpoint once and asserts nothing.
 
-    python benchmarks/controller_critic_check.py runs/mwl/runs/drawer_open-rbrs-q1-s0 --updates 40000
+    python benchmarks/diagnostics/controller_critic_check.py runs/mwl/runs/drawer_open-rbrs-q1-s0 --updates 40000
 """
 
 from __future__ import annotations
@@ -28,16 +28,17 @@ from hrlfd.registry import recipe_module
 from hrlfd.run.directory import load_config
 
 
-def fit(cfg, actor, buffer, layer_norm: bool, updates: int, seed: int) -> list[tuple[int, float]]:
+def fit(recipe, cfg, actor, buffer, layer_norm: bool, updates: int, seed: int) -> list[tuple[int, float]]:
     """Mean Q of the training batch every ``updates // 10`` updates of fresh critics under the fixed ``actor``.
 
-    The critics, the loss and the optimiser are the recipe's own (``make_agent``, ``make_losses``,
-    ``make_optimizers``) with ``ctrl_critic_layer_norm=layer_norm``; only the critic step is taken."""
-    from hrlfd.agents.continuous import make_agent, make_losses, make_optimizers
+    The critics, the loss and the optimiser are the run's own (the recipe's ``make_agent``, the continuous family's
+    ``make_losses`` and ``make_optimizers``) with ``ctrl_critic_layer_norm=layer_norm``; only the critic step is
+    taken."""
+    from hrlfd.agents.continuous import make_losses, make_optimizers
 
     torch.manual_seed(seed)
     cfg = dataclasses.replace(cfg, ctrl_critic_layer_norm=layer_norm, eta_reachability=0.0, shaping=0.0)
-    agent = make_agent(cfg, torch.device("cpu"))
+    agent = recipe.make_agent(cfg, torch.device("cpu"))
     agent.ctrl_actor.load_state_dict(actor.state_dict())  # before make_losses copies it into the target
     losses = make_losses(cfg, agent, None, "cpu")
     loss, opt = losses.controller, make_optimizers(cfg, losses)["ctrl_critic"]
@@ -75,7 +76,7 @@ def main() -> None:
     actor = agent.ctrl_actor.requires_grad_(False)
     for layer_norm in (False, True):
         start = time.perf_counter()
-        trace = fit(cfg, actor, buffer, layer_norm, args.updates, args.seed)
+        trace = fit(recipe, cfg, actor, buffer, layer_norm, args.updates, args.seed)
         name = "LayerNorm" if layer_norm else "plain    "
         steps = "  ".join(f"{i // 1000}k: {q:.1f}" for i, q in trace)
         out = "DIVERGED" if min(q for _, q in trace) < bound else "within the bound"

@@ -3,9 +3,10 @@
 For each free cell s the manager's absolute subgoal g = π_h(s) is rounded to a cell and classed by the BFS distance
 to the goal d: ``+`` progress (d(g) < d(s)), ``0`` none, ``-`` backwards, ``W`` a wall cell (unreachable). Prints the
 map and the shares, and draws arrows s → g over the maze (green progress, red backwards, black into a wall).
-This is how the plateaus of the learning curves were read: a curve stalls where the map turns ``-``/``W``.
+Read beside a stalled learning curve, a map of ``-``/``W`` shows a manager sending the agent backwards or into
+walls. A diagnostic: it reads one run's checkpoint once and asserts nothing.
 
-    python benchmarks/maze_subgoal_map.py RUN_DIR [--out map.png]
+    python benchmarks/diagnostics/maze_subgoal_map.py RUN_DIR [--out map.png]
 """
 
 from __future__ import annotations
@@ -19,11 +20,11 @@ from tensordict import TensorDict
 
 
 def subgoal_map(run_dir: Path) -> dict:
-    import hrlfd.recipes.hrl_discrete as maze
     from hrlfd.envs.maze import MAZE_SHAPE, bfs_distances, free_cells, wall_grid
     from hrlfd.evaluate import load_run_agent
+    from hrlfd.registry import recipe_module
 
-    cfg, agent = load_run_agent(maze, run_dir)
+    cfg, agent = load_run_agent(recipe_module("maze"), run_dir)
     cells = free_cells().float()
     with torch.no_grad():
         g = agent.manager(TensorDict({"observation": cells}, [len(cells)]))["action"]
@@ -50,7 +51,7 @@ def subgoal_map(run_dir: Path) -> dict:
 def draw(result: dict, out: Path, title: str) -> None:
     from matplotlib.figure import Figure
 
-    from hrlfd.plots import _mark_start_goal, _maze_start_goal, _save, _style_maze_axes
+    from hrlfd.plots import mark_start_goal, maze_start_goal, save_figure, style_maze_axes
 
     fig = Figure(figsize=(7.0, 4.8), dpi=110, layout="constrained")
     ax = fig.add_subplot()
@@ -60,10 +61,10 @@ def draw(result: dict, out: Path, title: str) -> None:
         ax.annotate(
             "", xy=(gc, gr), xytext=(c, r), arrowprops={"arrowstyle": "->", "color": colours[k], "lw": 0.8}
         )
-    _mark_start_goal(ax, *_maze_start_goal())
-    _style_maze_axes(ax, result["walls"].shape)
+    mark_start_goal(ax, *maze_start_goal())
+    style_maze_axes(ax, result["walls"].shape)
     ax.set_title(title, fontsize="small")
-    _save(fig, out)
+    save_figure(fig, out)
 
 
 def main() -> None:

@@ -4,9 +4,9 @@
 d_st is the BFS distance between free cells. For a run's checkpoint this prints, over all pairs of free cells,
 the mean absolute error of d̃ against BFS by BFS-distance band, their rank correlation, and for each radius m the
 agreement of the tests d̃ < m and d_BFS < m (what the reachability term asks of ψ), with the recall and precision
-of ψ's test. It asserts nothing.
+of ψ's test. A diagnostic: it reads each run's checkpoint once and asserts nothing.
 
-    python benchmarks/psi_vs_bfs.py runs/r18/runs/hrac-s0 --m 3 5 10 20 [--json out.json]
+    python benchmarks/diagnostics/psi_vs_bfs.py runs/r18/runs/hrac-s0 --m 3 5 10 20 [--json out.json]
 """
 
 from __future__ import annotations
@@ -17,13 +17,13 @@ from pathlib import Path
 
 import torch
 
-import hrlfd.recipes.hrl_discrete as maze
 from hrlfd.envs.maze import MAZE_SHAPE, cell_distance_table, free_cells
 from hrlfd.evaluate import load_run_agent
+from hrlfd.registry import recipe_module
 
 
 def compare(run_dir: Path, radii: list[float]) -> dict:
-    cfg, agent = load_run_agent(maze, run_dir)
+    cfg, agent = load_run_agent(recipe_module("maze"), run_dir)
     cells = free_cells()
     with torch.no_grad():
         z = agent.psi(cells.float())
