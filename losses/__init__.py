@@ -1,15 +1,17 @@
 """Loss modules of the two-level agent (``hrlfd.losses``), on TorchRL's :class:`~torchrl.objectives.LossModule`.
 
 The paper's terms each live in the module named after them: the adjacency hinge in :mod:`.adjacency`, the
-reachability term in :mod:`.reachability`, the manager's TD3 objective in :mod:`.manager` and the controllers'
-objectives with the similarity shaping in :mod:`.controller` (A2C, discrete) and :mod:`.controller_td3` (TD3).
+reachability term in :mod:`.reachability`, the similarity shaping F^D in :mod:`.shaping`, the manager's TD3
+objective in :mod:`.manager`, and the controllers' objectives that add F^D to their rewards in :mod:`.controller`
+(A2C, discrete) and :mod:`.controller_td3` (TD3).
 """
 
-from hrlfd.losses.adjacency import AdjacencyLoss, adjacency_hinge, embedding_distance, reachability_hinge
+from hrlfd.losses.adjacency import AdjacencyLoss, adjacency_hinge, embedding_distance
 from hrlfd.losses.controller import ControllerA2CLoss
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
 from hrlfd.losses.manager import ManagerLoss
 from hrlfd.losses.reachability import ReachabilityTerm
+from hrlfd.losses.shaping import check_shaping, similarity_shaping
 from hrlfd.losses.td3 import GoalTD3Loss
 
 __all__ = [
@@ -20,6 +22,7 @@ __all__ = [
     "ManagerLoss",
     "ReachabilityTerm",
     "adjacency_hinge",
+    "check_shaping",
     "embedding_distance",
-    "reachability_hinge",
+    "similarity_shaping",
 ]

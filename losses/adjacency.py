@@ -1,13 +1,11 @@
-r"""The adjacency network's contrastive loss and the two hinge terms built on its embedding ψ.
+r"""The adjacency network's contrastive loss and HRAC's adjacency hinge on its embedding ψ.
 
 * :class:`AdjacencyLoss` (HRAC §2.4) trains ψ on pairs of visited cells labelled l = 1 when they are k-step
   adjacent: :math:`L = \overline{l\,[d - \delta_+]_+} + \overline{(1-l)\,[\delta_- - d]_+}` with
   :math:`d = \sqrt{\lVert\psi(x) - \psi(y)\rVert^2 + 10^{-12}}`, δ₊ = 1.0, δ₋ = 1.2.
 * :func:`adjacency_hinge`: HRAC's constraint on the manager, :math:`[\lVert\psi(\phi(s)) - \psi(\hat g)\rVert - \varepsilon_k]_+`.
-* :func:`reachability_hinge`: HRLfD-RbRS's m-step reachability to the demonstration,
-  :math:`H(\min_j \tilde d_{st}(\hat g, s^D_j), m)` with H(x, c) = [x/c − 1]₊ and
-  :math:`\tilde d_{st} = (k/\varepsilon_k)\lVert\Delta\psi\rVert`, i.e.
-  :math:`[\min_j \lVert\psi(\hat g) - \psi(\phi(s^D_j))\rVert / (c\,\varepsilon_k) - 1]_+` with c = m/k.
+
+HRLfD-RbRS's reachability term, also read through ψ, is :class:`hrlfd.losses.ReachabilityTerm`.
 """
 
 from __future__ import annotations
@@ -29,17 +27,6 @@ def embedding_distance(psi_a: torch.Tensor, psi_b: torch.Tensor) -> torch.Tensor
 def adjacency_hinge(psi_here: torch.Tensor, psi_goal: torch.Tensor, epsilon: float) -> torch.Tensor:
     """Per-sample HRAC hinge [‖ψ(φ(s)) − ψ(ĝ)‖ − ε_k]₊ (zero for subgoals within k steps)."""
     return torch.relu(embedding_distance(psi_here, psi_goal) - epsilon)
-
-
-def reachability_hinge(
-    psi_goal: torch.Tensor, psi_demo: torch.Tensor, epsilon: float, c: float
-) -> torch.Tensor:
-    """Per-sample [min_j ‖ψ(ĝ) − ψ(φ(s^D_j))‖ / (c·ε_k) − 1]₊: zero for subgoals within m = c·k steps of the demo.
-
-    ``psi_goal`` is (N, E), ``psi_demo`` (T, E); the nearest demo point is one ``cdist`` and a min.
-    """
-    d = torch.cdist(psi_goal, psi_demo).amin(-1)
-    return torch.relu(d / (c * epsilon) - 1.0)
 
 
 class AdjacencyLoss(LossModule):

@@ -1,26 +1,15 @@
-r"""The controller's losses with HRLfD-RbRS's potential-based similarity shaping.
+r"""The discrete controller's loss: HRAC's A2C on k-segments plus HRLfD-RbRS's similarity shaping λF^D.
 
-Shaping (paper §4.2, Ng et al. 1999 / Brys et al. 2015): with the similarity potential Φ of
-:class:`hrlfd.modules.SimilarityPotential`,
+:class:`ControllerA2CLoss` (the Maze, HRAC's A2C controller) adds λF^D (:mod:`hrlfd.losses.shaping`) to the
+intrinsic rewards before the k-segment advantages are computed (GAE inside a segment, no bootstrap where the
+segment ends; λ_GAE = 1 gives HRAC's Monte-Carlo segment returns). A rollout cut inside a segment bootstraps with
+V(s_T, g_T) and uses :math:`\mathbb E_{a\sim\pi}\Phi(s_T, g_T, a)` for the unknown next action.
 
-.. math::
-    F^D_t = \gamma_l\,\Phi(s_{t+1}, g_{t+1}, a_{t+1}) - \Phi(s_t, g_t, a_t), \qquad
-    \tilde r^l_t = r^l_t + \lambda F^D_t,
-
-with Φ = 0 after the episode ends, so that :math:`\sum_t \gamma_l^t F^D_t = -\Phi(s_0, g_0, a_0)` over an
-episode: the optimal policy is unchanged (policy invariance) while the demo's triplets become dense guidance.
-
-:class:`ControllerA2CLoss` (discrete Maze, HRAC's A2C controller) adds λF^D to the intrinsic rewards before the
-k-segment advantages are computed (GAE inside a segment, no bootstrap where the segment ends; λ_GAE = 1 gives
-HRAC's Monte-Carlo segment returns). A rollout cut inside a segment bootstraps with V(s_T, g_T) and uses
-:math:`\mathbb E_{a\sim\pi}\Phi(s_T, g_T, a)` for the unknown next action.
-
-Φ depends on the action, so this is Wiewiora et al.'s (2003) *look-ahead advice*: the shaped return from
-(s_t, a_t) carries −λΦ(s_t, g_t, a_t), which would push the policy *away* from the demonstrated actions. With
-``lookahead_correction`` (default) the policy's advantage gets +λΦ(s_t, g_t, a_t) back, Wiewiora's correction of
-the greedy action; the critic learns the shaped value. With Monte-Carlo returns the shaping then telescopes to the
-segment's end term, so its guidance comes through bootstrapping: λ_GAE < 1, or ``nstep`` = n > 0 for the n-step
-target :math:`G^{(n)}_t = \sum_{i<n}\gamma^i r_{t+i} + \gamma^n V(s_{t+n}, g_{t+n})`, cut at the segment's end.
+With ``lookahead_correction`` (default) the policy's advantage gets +λΦ(s_t, g_t, a_t) back (Wiewiora et al.
+2003, see :mod:`hrlfd.losses.shaping`); the critic learns the shaped value. With Monte-Carlo returns the shaping
+then telescopes to the segment's end term, so its guidance comes through bootstrapping: λ_GAE < 1, or ``nstep``
+= n > 0 for the n-step target :math:`G^{(n)}_t = \sum_{i<n}\gamma^i r_{t+i} + \gamma^n V(s_{t+n}, g_{t+n})`,
+cut at the segment's end.
 """
 
 from __future__ import annotations
@@ -32,6 +21,7 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.objectives import A2CLoss
 
+from hrlfd.losses.shaping import check_shaping, similarity_shaping
 from hrlfd.modules.similarity import SimilarityPotential
 
 
@@ -57,7 +47,7 @@ class ControllerA2CLoss(A2CLoss):
         *,
         gamma: float = 0.99,
         potential: SimilarityPotential | None = None,
-        shaping_coef: float = 0.0,
+        shaping: float = 0.0,
         gae_lambda: float = 1.0,
         lookahead_correction: bool = True,
         nstep: int = 0,
@@ -65,17 +55,14 @@ class ControllerA2CLoss(A2CLoss):
     ) -> None:
         if not 0.0 <= gamma <= 1.0:
             raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
-        if shaping_coef < 0:
-            raise ValueError(f"shaping_coef (λ) must be ≥ 0, got {shaping_coef}")
-        if shaping_coef > 0 and potential is None:
-            raise ValueError("similarity shaping (λ > 0) needs a demonstration potential")
+        shaping = check_shaping(shaping, potential)
         a2c_kwargs.setdefault("entropy_coeff", 0.01)
         a2c_kwargs.setdefault("critic_coeff", 1.0)
         a2c_kwargs.setdefault("loss_critic_type", "l2")
         super().__init__(actor_network, critic_network, **a2c_kwargs)
         if not 0.0 <= gae_lambda <= 1.0:
             raise ValueError(f"gae_lambda must lie in [0, 1], got {gae_lambda}")
-        self.gamma, self.shaping_coef, self.gae_lambda = gamma, float(shaping_coef), gae_lambda
+        self.gamma, self.shaping, self.gae_lambda = gamma, shaping, gae_lambda
         if nstep < 0:
             raise ValueError(f"nstep must be ≥ 0 (0: GAE), got {nstep}")
         self.lookahead_correction, self.nstep = lookahead_correction, int(nstep)
@@ -117,9 +104,7 @@ class ControllerA2CLoss(A2CLoss):
         else:
             phi_T = torch.zeros_like(phi[..., -1])
         phi_next = torch.cat([phi[..., 1:], phi_T.unsqueeze(-1)], dim=-1)
-        done = nxt.get(keys.done).squeeze(-1)
-        phi_next = torch.where(done, torch.zeros_like(phi_next), phi_next)
-        return (self.gamma * phi_next - phi).unsqueeze(-1)
+        return similarity_shaping(phi, phi_next, self.gamma, nxt.get(keys.done).squeeze(-1)).unsqueeze(-1)
 
     def segment_returns(self, tensordict: TensorDictBase, rewards: torch.Tensor) -> torch.Tensor:
         """G_t = r_t + γ(1 − end_t)G_{t+1} over the time dim; a cut inside a segment bootstraps with V."""
@@ -168,24 +153,24 @@ class ControllerA2CLoss(A2CLoss):
         keys = self.tensor_keys
         td = tensordict.clone(False)
         r = td.get(("next", keys.intrinsic_reward)).float()
-        shaping = torch.zeros_like(r)
+        shaped = torch.zeros_like(r)
         bias = torch.zeros_like(r)
         phi_mean = r.new_zeros(())
-        if self.shaping_coef > 0:
+        if self.shaping > 0:
             phi = self.demo_potential(td).unsqueeze(-1)
-            shaping = self.shaping_coef * self.shaping_reward(td)
+            shaped = self.shaping * self.shaping_reward(td)
             phi_mean = phi.mean()
             if self.lookahead_correction:
-                bias = self.shaping_coef * phi
+                bias = self.shaping * phi
         if self.nstep > 0:
-            target, value = self.segment_nstep_returns(td, r + shaping, self.nstep)
+            target, value = self.segment_nstep_returns(td, r + shaped, self.nstep)
             adv = target - value
         else:
-            adv, value = self.segment_advantages(td, r + shaping)
+            adv, value = self.segment_advantages(td, r + shaped)
         td.set(keys.value_target, adv + value)
         td.set(keys.advantage, adv + bias)
         out = super().forward(td)
-        out.set("shaping_reward", shaping.mean().detach())
+        out.set("shaping_reward", shaped.mean().detach())
         out.set("demo_potential", phi_mean.detach())
         out.set("intrinsic_return", (adv + value).mean().detach())
         return out

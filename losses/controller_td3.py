@@ -1,23 +1,21 @@
-r"""The continuous controller's loss: TD3 on the intrinsic reward plus HRLfD-RbRS's similarity shaping.
+r"""The continuous controller's loss: TD3 on the intrinsic reward plus HRLfD-RbRS's similarity shaping λF^D.
 
-HRAC's Ant controller (algorithm.md §1.3, §1.8) is TD3 on (s̄, g), s̄ the state with x, y masked (see
+HRAC's continuous controller (Zhang et al. 2020) is TD3 on (s̄, g), s̄ the state with x, y masked (see
 :mod:`hrlfd.modules.masking`), with the intrinsic reward :math:`r^l_t = -\lVert\phi(s_t) + g_t - \phi(s_{t+1})\rVert_2`
-and the next subgoal :math:`g_{t+1} = h(s_t, g_t, s_{t+1})`, both written by the env transforms. HRLfD-RbRS adds
-the potential-based shaping of §3.4 / §8.4 inside the TD target:
+and the next subgoal :math:`g_{t+1} = h(s_t, g_t, s_{t+1})`, both written by the env transforms. The similarity
+shaping F^D (:mod:`hrlfd.losses.shaping`) enters the TD target, the next action being the target actor's:
 
 .. math::
     y = r^l_t + \lambda\big(\gamma_l (1 - d)\,\Phi(s_{t+1}, g_{t+1}, a') - \Phi(s_t, g_t, a_t)\big)
         + \gamma_l (1 - d) \min_{i=1,2} Q'_i(\bar s_{t+1}, g_{t+1}, a' + \epsilon),
     \qquad a' = \pi'_l(\bar s_{t+1}, g_{t+1}),
 
-Φ the similarity potential (:class:`hrlfd.modules.SimilarityPotential`, Gaussian kernel on the actions, or no
-action term for a demo without actions), Φ = 0 after a terminal transition. d is the env's done flag, or with
-``inner_dones`` (HRAC on Ant Gather) also the end of the k-step segment (``("next", "replan")``), i.e. the intended
-form of HRAC's flag (quirk Q2 in algorithm.md: HRAC flags the first step of a segment instead).
+Φ = 0 after a terminal transition. d is the env's done flag, or with ``inner_dones`` (HRAC on Ant Gather) also
+the end of the k-step segment (``("next", "replan")``): the intended form of HRAC's flag, which HRAC's code sets
+on the first step of a segment instead.
 
-Because Φ depends on the action this is Wiewiora et al.'s look-ahead advice: the critic learns
-:math:`Q - \lambda\Phi`. With ``lookahead_correction`` the actor maximises :math:`Q_1(\bar s, g, \pi) +
-\lambda\Phi(s, g, \pi)`, the greedy action of the unshaped problem; without it the actor loss is TD3's.
+With ``lookahead_correction`` the actor maximises :math:`Q_1(\bar s, g, \pi) + \lambda\Phi(s, g, \pi)`, the greedy
+action of the unshaped problem (Wiewiora et al. 2003); without it the actor loss is TD3's.
 """
 
 from __future__ import annotations
@@ -28,6 +26,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
+from hrlfd.losses.shaping import check_shaping, similarity_shaping
 from hrlfd.losses.td3 import GoalTD3Loss
 from hrlfd.modules.similarity import SimilarityPotential
 
@@ -38,7 +37,7 @@ class ControllerTD3Loss(GoalTD3Loss):
     Args:
         actor, critics: π_l and Q_{1,2}; they mask x, y themselves (:class:`~hrlfd.modules.MaskedObservation`).
         potential: Φ, or None (then λ must be 0 or the shaping is off).
-        shaping_coef: λ ≥ 0.
+        shaping: λ ≥ 0, the shaping's weight.
         inner_dones: also stop bootstrapping (and zero Φ') where a k-step segment ends.
         lookahead_correction: add λΦ(s, g, π(s, g)) to the actor's objective.
         td3_kwargs: as :class:`GoalTD3Loss` (gamma = γ_l, policy_noise, noise_clip, action bounds, …).
@@ -63,25 +62,22 @@ class ControllerTD3Loss(GoalTD3Loss):
         critics,
         *,
         potential: SimilarityPotential | None = None,
-        shaping_coef: float = 0.0,
+        shaping: float = 0.0,
         inner_dones: bool = False,
         lookahead_correction: bool = True,
         **td3_kwargs,
     ) -> None:
-        if shaping_coef < 0:
-            raise ValueError(f"shaping_coef must be ≥ 0, got {shaping_coef}")
-        if shaping_coef > 0 and potential is None:
-            raise ValueError("the similarity shaping (shaping_coef > 0) needs a potential Φ")
+        shaping = check_shaping(shaping, potential)
         td3_kwargs.setdefault("input_keys", ["observation", "subgoal"])
         super().__init__(actor, critics, **td3_kwargs)
         self.potential = potential
-        self.shaping_coef = float(shaping_coef)
+        self.shaping = shaping
         self.inner_dones = bool(inner_dones)
         self.lookahead_correction = bool(lookahead_correction)
 
     @property
     def shaping_on(self) -> bool:
-        return self.potential is not None and self.shaping_coef > 0
+        return self.potential is not None and self.shaping > 0
 
     def stop_flag(self, tensordict: TensorDictBase) -> torch.Tensor:
         """d: the terminal flag, or'ed with the segment end under ``inner_dones``; float (B, 1)."""
@@ -108,8 +104,8 @@ class ControllerTD3Loss(GoalTD3Loss):
         nxt = self.next_inputs(tensordict)
         a2 = self.actor_target(*nxt)
         phi2 = self.demo_potential(nxt[0], nxt[1], a2)
-        f = self.gamma * (1 - self.stop_flag(tensordict)) * phi2 - phi
-        return self.shaping_coef * f, phi
+        f = similarity_shaping(phi, phi2, self.gamma, self.stop_flag(tensordict))
+        return self.shaping * f, phi
 
     def target_value(self, tensordict: TensorDictBase, reward: torch.Tensor) -> torch.Tensor:
         """y = reward + γ_l(1 − d)·min Q'(s̄', g', π'(s̄', g') + ε) (``reward`` already shaped)."""
@@ -143,6 +139,6 @@ class ControllerTD3Loss(GoalTD3Loss):
         loss, meta = super().actor_objective(tensordict, x, a)
         if self.shaping_on and self.lookahead_correction:
             phi = self.potential(x[0], x[1], a)
-            loss = loss - self.shaping_coef * phi.mean()
+            loss = loss - self.shaping * phi.mean()
             meta["lookahead_potential"] = phi.detach().mean()
         return loss, meta

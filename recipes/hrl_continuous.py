@@ -1,7 +1,7 @@
 """Recipe: the continuous two-level agent (HRAC's, with HRLfD-RbRS's terms) on Ant Maze, Ant Gather and Meta-World
 door-open / drawer-open.
 
-HRAC's continuous agent (Zhang et al. 2020; algorithm.md §1, §2, §3, §8; :mod:`hrlfd.agents.continuous`): a TD3
+HRAC's continuous agent (Zhang et al. 2020, github.com/trzhang0116/HRAC; :mod:`hrlfd.agents.continuous`): a TD3
 manager proposing relative subgoals every k steps, its k-step transitions relabelled by HIRO's off-policy
 correction (:mod:`hrlfd.modules.correction`), its actor carrying HRAC's adjacency hinge (η₂) and the paper's
 reachability hinge (η₁); a TD3 controller on (s̄, g) with the intrinsic reward −‖φ(s) + g − φ(s')‖ and the
@@ -9,9 +9,9 @@ similarity shaping λF^D in its TD target; ψ on goal-space cells, retrained eve
 (HRAC's trajectory buffer). Both levels update as HRAC does per episode, spread over the collector batches at
 ``ctrl_updates_per_frame`` and ``man_updates_per_frame``. What a task changes is its :class:`hrlfd.tasks.Task`.
 
-HRAC quirks (algorithm.md §1.11): the controller stores the subgoal it acted on (Q1); ``inner_dones`` ends
-bootstrapping at the last step of each segment (Q2); ``time_limit_terminal`` treats the time-out as terminal in
-both levels (Q3); the adjacency hinge is on from the first update with an untrained ψ (Q4).
+HRAC's code has four quirks kept here as switches or facts: the controller stores the subgoal it acted on;
+``inner_dones`` ends bootstrapping at the last step of each segment; ``time_limit_terminal`` treats the time-out as
+terminal in both levels; the adjacency hinge is on from the first update with an untrained ψ.
 
 The tasks (values: ``recipes/configs/<task>.yaml``; the Meta-World ones per protocol, ``<task>_<protocol>.yaml``):
 
@@ -42,6 +42,7 @@ from hrlfd.agents.continuous import (
     ContinuousAgent,
     ContinuousConfig,
     adjacency_round_due,
+    correction_transform,
     make_agent,
     make_buffers,
     make_losses,
@@ -119,6 +120,8 @@ class HRLContinuousRecipe:
         self.losses = make_losses(cfg, self.agent, demo, device)
         self.opts = make_optimizers(cfg, self.losses)
         self.rbs = make_buffers(cfg, device)
+        if cfg.off_policy_correction:
+            self.rbs["hl_buffer"].append_transform(correction_transform(cfg, self.losses))
         self.graph = AdjacencyGraph(cfg.k, task.goal_dim, capacity=cfg.adj_capacity)
         if demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
             self.graph.add_trajectory(self.cells(demo.states))
@@ -345,10 +348,6 @@ def rollout_info(cfg: ContinuousConfig) -> dict:
         "has_success": task.has_success,
         "goal_dim": task.goal_dim,
     }
-
-
-#: The agent's ψ (its weights are the checkpoint's ``adjacency_network``).
-PSI_ATTR = "psi"
 
 
 __all__ = [

@@ -28,13 +28,12 @@ from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.buffers import flat_batches, high_level_transitions
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, adjacency_accuracy, free_cells
 from hrlfd.evaluate import evaluate
-from hrlfd.modules.correction import CellSubgoalCorrection
+from hrlfd.modules.correction import CellSubgoalCorrection, SubgoalCorrection
 from hrlfd.numerics import check_loss, check_params
 from hrlfd.run.logging import Means, phase_times, progress_bar, system_row
 from hrlfd.run.state import checked_state, finish_run, load_run_state, recipe_modules, run_phase, run_state
 from hrlfd.training import (
     controller_a2c_step,
-    correct_subgoals,
     make_collector,
     manager_td3_step,
     resumed_collector,
@@ -105,6 +104,7 @@ class HRLDiscreteRecipe:
             self.correction = CellSubgoalCorrection(
                 self.agent.ctrl_net, cells, MAZE_SHAPE, cfg.correction_refresh
             )
+            self.hl_rb.append_transform(SubgoalCorrection(self.correction.correct_batch))
         self.graph = AdjacencyGraph(cfg.k)
         if self.demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
             self.graph.add_trajectory(self.demo.states[:, :2])
@@ -271,7 +271,7 @@ class HRLDiscreteRecipe:
         self.n_man_updates += 1
         sample = self.hl_rb.sample()
         if self.correction is not None:
-            self.means.add({"correction_kept_stored": correct_subgoals(self.correction, sample)})
+            self.means.add({"correction_kept_stored": sample["subgoal_kept"].float().mean().item()})
         if cfg.man_actor_schedule == "hrac":  # HRAC: −Q on iterations 0, d, 2d, …; the hinges on all
             q_weight = 1.0 if (self.n_man_updates - 1) % cfg.man_actor_delay == 0 else 0.0
         else:
@@ -345,10 +345,6 @@ def eval_steps(cfg: DiscreteConfig) -> int:
 def rollout_info(cfg: DiscreteConfig) -> dict:
     """What ``hrlfd eval`` and ``hrlfd demo extract`` read of this family (see :mod:`hrlfd.evaluate`)."""
     return {"env_id": MAZE_ENV_ID, "subgoal_kind": "absolute", "has_success": True, "goal_dim": 2}
-
-
-#: The agent's ψ (its weights are the checkpoint's ``adjacency_network``).
-PSI_ATTR = "psi"
 
 
 def _now() -> float:

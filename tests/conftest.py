@@ -1,3 +1,5 @@
+import contextlib
+import io
 import os
 
 import pytest
@@ -45,3 +47,29 @@ def stop_of(recipe):
     """The :class:`~hrlfd.run.signals.StopOnSignal` a training loop reads at its batch boundaries (a test sets
     its ``requested`` to deliver a 'signal' at a chosen frame)."""
     return recipe.checkpointer.stop if hasattr(recipe, "checkpointer") else recipe.stop
+
+
+def run_cli(argv: list[str]) -> tuple[int, str]:
+    """``hrlfd`` with ``argv`` in-process: (exit code, stderr); argparse's usage errors exit from inside ``main``
+    as in a shell, so SystemExit gives the code."""
+    from hrlfd.cli import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main(argv)
+        except SystemExit as e:
+            code = e.code
+    return code, err.getvalue()
+
+
+def assert_one_line_error(code: int, err: str, message: str | None = None) -> str:
+    """The CLI's contract for bad input: exit 2 and one ``hrlfd: error: ...`` line (holding ``message``), no
+    traceback. Returns the line."""
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert len(lines) == 1 and lines[0].startswith("hrlfd: error: "), err
+    assert "Traceback" not in err
+    if message is not None:
+        assert message in lines[0], err
+    return lines[0]

@@ -136,7 +136,7 @@ def _controller(shaping: float, potential, **kw) -> ControllerTD3Loss:
         actor,
         critics,
         potential=potential,
-        shaping_coef=shaping,
+        shaping=shaping,
         action_low=-a_max,
         action_high=a_max,
         gamma=0.95,

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import TINY_MAZE, stop_of
+from conftest import TINY_MAZE, assert_one_line_error, stop_of
 from tensordict import TensorDict
 from test_ant_agent import TINY as ANT_TINY
 from test_metaworld_agent import TINY as METAWORLD_TINY
@@ -74,10 +74,7 @@ def hostile(tmp_path, maze_run) -> tuple[Path, Path]:
 
 
 def _one_line(capsys, code: int) -> str:
-    err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(err) == 1, err
-    assert err[0].startswith("hrlfd: error: ") and "Traceback" not in err[0]
-    return err[0]
+    return assert_one_line_error(code, capsys.readouterr().err)
 
 
 # ---------------------------------------------------------------------------------------------- refused

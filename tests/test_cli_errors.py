@@ -8,15 +8,13 @@ import sys
 import pytest
 import torch
 import yaml
+from conftest import assert_one_line_error
 
 from hrlfd.cli import main
 
 
 def _one_line(capsys, code: int, message: str) -> None:
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert len(err.splitlines()) == 1 and err.startswith("hrlfd: error:"), err
-    assert message in err, err
+    assert_one_line_error(code, capsys.readouterr().err, message)
 
 
 @pytest.fixture

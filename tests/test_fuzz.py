@@ -5,20 +5,18 @@ directory. Each generator builds inputs that are invalid by construction (one mu
 every example is a real bad input; together they run well over 1,000 cases.
 """
 
-import contextlib
 import dataclasses
-import io
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 import yaml
+from conftest import assert_one_line_error, run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import hrlfd.run.directory
-from hrlfd.cli import main
 from hrlfd.data.demo import _FILE_KEYS, load_demo
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, wall_grid
 from hrlfd.recipes.hrl_discrete import Config
@@ -27,23 +25,6 @@ SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health_
 GOOD = load_demo("maze_q4")
 WALLS = wall_grid().nonzero().float()
 T = len(GOOD)
-
-
-def _run(argv: list[str]) -> tuple[int, str]:
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = main(argv)
-        except SystemExit as e:  # argparse's usage errors exit from inside main, as in a shell
-            code = e.code
-    return code, err.getvalue()
-
-
-def _assert_one_line_error(code: int, err: str) -> None:
-    lines = err.strip().splitlines()
-    assert code == 2, err
-    assert len(lines) == 1 and lines[0].startswith("hrlfd: error: "), err
-    assert "Traceback" not in err
 
 
 def _payload() -> dict:
@@ -158,7 +139,7 @@ def test_fuzz_malformed_demo_files(monkeypatch):
             argv = ["train", "maze", f"demo={path}", f"run_dir={run_dir}", "logger=none"]
             if seen["n"] % 3 == 0:
                 argv = ["demo", "show", str(path)]
-            _assert_one_line_error(*_run(argv))
+            assert_one_line_error(*run_cli(argv))
             assert not run_dir.exists()
 
         case()
@@ -205,7 +186,7 @@ def test_fuzz_malformed_authors_arrays():
                 names.append(str(tmp / f"{name}.npy"))
             argv = ["demo", "import", "maze", "--states", names[0], "--actions", names[1]]
             argv += ["--subgoals", names[2], "--out", str(tmp / "out.pt")]
-            _assert_one_line_error(*_run(argv))
+            assert_one_line_error(*run_cli(argv))
             assert not (tmp / "out.pt").exists()
 
         case()
@@ -331,7 +312,7 @@ def test_fuzz_impossible_configs(monkeypatch):
             seen["n"] += 1
             run_dir = tmp / f"run{seen['n']}"
             argv = ["train", "maze", f"algo={algo}", "logger=none", f"run_dir={run_dir}", *bad]
-            _assert_one_line_error(*_run(argv))
+            assert_one_line_error(*run_cli(argv))
             assert not run_dir.exists()
 
         case()

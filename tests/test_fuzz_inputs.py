@@ -6,43 +6,25 @@ Every case must end in one line ``hrlfd: error: …`` and exit code 2, never a t
 is accepted must fail the test at once: creating a run directory (the first step of training) raises here.
 """
 
-import contextlib
 import dataclasses
-import io
 import tempfile
 from pathlib import Path
 
 import pytest
 import yaml
+from conftest import assert_one_line_error, run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import hrlfd.recipes.hrl_continuous
 import hrlfd.run.directory
-from hrlfd.cli import RECIPES, main, recipe_module
+from hrlfd.cli import RECIPES, recipe_module
 
 SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
 CONTINUOUS = ("ant_maze", "ant_gather", "door_open", "drawer_open")
 YAML_WORDS = {"true", "false", "yes", "no", "on", "off", "null", "none", "nan", "inf", "y", "n", "~"}
 word = st.from_regex(r"\A[a-zA-Z]{1,10}\Z").filter(lambda s: s.lower() not in YAML_WORDS)
 negative = st.floats(max_value=-1e-3, allow_nan=False, allow_infinity=False)
-
-
-def _run(argv: list[str]) -> tuple[int, str]:
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = main(argv)
-        except SystemExit as e:
-            code = e.code
-    return code, err.getvalue()
-
-
-def _assert_one_line_error(code: int, err: str) -> None:
-    lines = err.strip().splitlines()
-    assert code == 2, err
-    assert len(lines) == 1 and lines[0].startswith("hrlfd: error: "), err
-    assert "Traceback" not in err
 
 
 @pytest.fixture
@@ -160,7 +142,7 @@ def test_fuzz_impossible_continuous_configs(no_training):
             seen["n"] += 1
             run_dir = tmp / f"run{seen['n']}"
             argv = ["train", recipe, f"algo={algo}", "logger=none", f"run_dir={run_dir}", *bad]
-            _assert_one_line_error(*_run(argv))
+            assert_one_line_error(*run_cli(argv))
             assert not run_dir.exists()
 
         case()
@@ -257,7 +239,7 @@ def test_fuzz_broken_run_dirs(no_training):
             root = tmp / str(seen["n"])
             root.mkdir()
             run_dir = _write(root, kind, payload)
-            _assert_one_line_error(*_run(COMMANDS[command](run_dir)))
+            assert_one_line_error(*run_cli(COMMANDS[command](run_dir)))
             assert not (root / "x.pt").exists()
 
         case()
@@ -299,7 +281,7 @@ def test_fuzz_broken_plot_inputs():
                     metrics.write_text(payload)
                 elif kind == "empty":
                     metrics.write_text("")
-            _assert_one_line_error(*_run(["plot", str(run_dir), "--out", str(root / "plots")]))
+            assert_one_line_error(*run_cli(["plot", str(run_dir), "--out", str(root / "plots")]))
 
         case()
     assert seen["n"] >= 80

@@ -3,9 +3,11 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
-from hrlfd.losses.adjacency import AdjacencyLoss, adjacency_hinge, reachability_hinge
+from hrlfd.losses.adjacency import AdjacencyLoss, adjacency_hinge
 from hrlfd.losses.controller import ControllerA2CLoss
 from hrlfd.losses.manager import ManagerLoss
+from hrlfd.losses.reachability import ReachabilityTerm
+from hrlfd.losses.shaping import check_shaping, similarity_shaping
 from hrlfd.losses.td3 import GoalTD3Loss
 from hrlfd.modules.networks import ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
@@ -19,15 +21,35 @@ def test_adjacency_hinge_zero_inside_positive_outside():
     torch.testing.assert_close(h[2], torch.tensor(1.9))
 
 
-def test_reachability_hinge_uses_nearest_demo_point_and_margin():
+def test_reachability_term_through_psi_uses_nearest_demo_point_and_margin():
     demo = torch.tensor([[0.0, 0.0], [10.0, 0.0]])
     goal = torch.tensor([[9.5, 0.0], [5.0, 0.0], [10.0, 2.2]])
-    h = reachability_hinge(goal, demo, epsilon=1.1, c=1.0)
-    assert h[0] == 0  # within m = c·k steps of the nearest demo point
+    psi = _Identity()
+    # d̃ = (k/ε)‖ψ(ĝ) − ψ(s^D)‖, H = [d̃/m − 1]₊ = [‖Δψ‖/(c·ε) − 1]₊ with m = c·k
+    term = ReachabilityTerm(demo, m=10.0, k=10.0, epsilon=1.1)
+    h = term(torch.zeros_like(goal), goal, psi)
+    assert h[0] == 0  # within m steps of the nearest demo point
     torch.testing.assert_close(h[1], torch.tensor(5.0 / 1.1 - 1))
     torch.testing.assert_close(h[2], torch.tensor(2.2 / 1.1 - 1), atol=1e-5, rtol=0)
-    # a wider reachable region (c = 2, i.e. m = 2k) forgives more
-    assert reachability_hinge(goal, demo, epsilon=1.1, c=2.0)[2] == 0
+    # a wider reachable region (m = 2k) forgives more
+    assert ReachabilityTerm(demo, m=20.0, k=10.0, epsilon=1.1)(torch.zeros_like(goal), goal, psi)[2] == 0
+
+
+def test_similarity_shaping_is_gamma_phi_next_minus_phi_and_zero_past_a_stop():
+    phi = torch.tensor([0.5, 0.2, 0.9])
+    phi_next = torch.tensor([0.4, 0.7, 0.3])
+    stop = torch.tensor([False, True, False])
+    f = similarity_shaping(phi, phi_next, 0.9, stop)
+    torch.testing.assert_close(f, torch.tensor([0.9 * 0.4 - 0.5, -0.2, 0.9 * 0.3 - 0.9]))
+    torch.testing.assert_close(similarity_shaping(phi, phi_next, 0.9), 0.9 * phi_next - phi)
+    torch.testing.assert_close(similarity_shaping(phi, phi_next, 0.9, stop.float()), f)
+
+
+@pytest.mark.parametrize("shaping, potential, message", [(-0.5, None, "must be ≥ 0"), (1.0, None, "needs a")])
+def test_check_shaping_names_the_problem(shaping, potential, message):
+    with pytest.raises(ValueError, match=message):
+        check_shaping(shaping, potential)
+    assert check_shaping(0, None) == 0.0
 
 
 class _Identity(nn.Module):
@@ -78,7 +100,7 @@ def _a2c(potential=None, coef=0.0, gamma=0.9):
         return_log_prob=True,
     )
     critic = ValueOperator(mlp(4, 1, 16), in_keys=["observation", "subgoal"])
-    return ControllerA2CLoss(actor, critic, gamma=gamma, potential=potential, shaping_coef=coef)
+    return ControllerA2CLoss(actor, critic, gamma=gamma, potential=potential, shaping=coef)
 
 
 def _episode(T=12, k=4, done_last=True):

@@ -96,3 +96,37 @@ def test_controller_updates_drop_the_table_every_refresh_period():
     assert corr.table is None
     with pytest.raises(ValueError, match="refresh_every must be ≥ 1"):
         CellSubgoalCorrection(mlp(4, 4, 16), free_cells(), MAZE_SHAPE, refresh_every=0)
+
+
+def test_the_buffer_transform_hands_out_corrected_batches_and_stores_nothing(tmp_path):
+    from tensordict import TensorDict
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    from hrlfd.modules.correction import SubgoalCorrection
+
+    corr = CellSubgoalCorrection(_greedy_logits, free_cells(), MAZE_SHAPE)
+    obs, actions, length = _segment(1, 5)
+    rows = TensorDict(
+        {
+            "action": torch.tensor([[1.0, 1.0], [11.0, 6.0]]),  # inconsistent, then the best cell itself
+            "obs_seq": obs.expand(2, -1, -1),
+            "action_seq": actions.expand(2, -1),
+            "length": length.expand(2, -1),
+        },
+        batch_size=[2],
+    )
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(4), batch_size=2)
+    rb.append_transform(SubgoalCorrection(corr.correct_batch))
+    rb.extend(rows)
+    batch = rb.sample()
+    stored = rb.storage[batch["index"]]["action"]
+    expected, chosen = corr.correct(stored, batch["obs_seq"], batch["action_seq"], batch["length"])
+    torch.testing.assert_close(batch["action"], expected)
+    assert torch.equal(batch["subgoal_kept"], chosen == 0)
+    # the far, inconsistent subgoal is relabelled; the one that explains the actions is kept
+    assert torch.equal(batch["subgoal_kept"], (stored == torch.tensor([11.0, 6.0])).all(-1))
+    assert torch.equal(
+        rb.storage[torch.arange(2)]["action"], rows["action"]
+    )  # the storage keeps what was stored
+    rb.dumps(tmp_path / "rb")
+    assert not (tmp_path / "rb" / "transform.t").exists()  # no state of its own in a checkpoint

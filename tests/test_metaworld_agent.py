@@ -110,7 +110,7 @@ def test_higher_quality_is_not_slower_to_succeed(task):
 
 @pytest.mark.parametrize("task", list(RECIPES))
 def test_quality_one_is_a_suboptimal_demo(task):
-    """The Meta-World issue's demo: an expert with noise whose measured success rate is ≤ 70 %."""
+    """Quality 1 is a suboptimal demo: an expert with noise whose measured success rate is ≤ 70 %."""
     m = make_demo(task, 1, 0).metadata
     assert 0 < m["success_rate"] <= 0.7, m["success_rate"]
     assert m["reached_goal"] and m["steps"] > 0

@@ -119,10 +119,25 @@ def test_metaworld_shim_applies_on_import_of_the_env_module() -> None:
 
 
 def test_public_surfaces_export_what_they_list() -> None:
+    import hrlfd.envs
     import hrlfd.losses
+    import hrlfd.modules
     import hrlfd.transforms
 
-    for module in (hrlfd.losses, hrlfd.transforms):
+    for module in (hrlfd.losses, hrlfd.transforms, hrlfd.modules, hrlfd.envs):
         assert module.__all__
         for name in module.__all__:
             assert getattr(module, name).__module__.startswith(module.__name__)
+    with pytest.raises(AttributeError, match="no attribute 'NoSuchEnv'"):
+        _ = hrlfd.envs.NoSuchEnv
+
+
+def test_envs_package_loads_an_env_module_only_on_first_use() -> None:
+    code = (
+        "import sys, hrlfd.envs; m = 'hrlfd.envs.metaworld_env'; a = (m in sys.modules, 'mujoco' in sys.modules); "
+        "from hrlfd.envs import MetaWorldEnv; print(*a, m in sys.modules, MetaWorldEnv.__module__ == m)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["False", "False", "True", "True"]

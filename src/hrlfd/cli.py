@@ -44,8 +44,6 @@ def resume_training(run_dir: Path, frames: str | int | None = None) -> Path:
 
     saved = load_config(run_dir)
     module = recipe_module(saved.get("recipe", ""))
-    for key, value in getattr(module.Config, "SAVED_DEFAULTS", {}).items():
-        saved.setdefault(key, value)  # keys newer than the run: the value it was trained with
     saved["run_dir"] = str(run_dir)
     old_frames = saved.get("frames")
     if frames is not None:

@@ -68,9 +68,8 @@ def evaluate(
 
 # ---------------------------------------------------------------------------------------------- a run's checkpoint
 def load_run_agent(recipe, run_dir, device="cpu"):
-    """Rebuild the agent of a run from its latest checkpoint: ``recipe.Config`` from the saved config (keys newer
-    than the run from ``Config.SAVED_DEFAULTS``), ``recipe.make_agent``, then the policy's and ψ's weights
-    (``hrlfd eval``, ``hrlfd demo extract``)."""
+    """Rebuild the agent of a run from its latest checkpoint: ``recipe.Config`` from the saved config,
+    ``recipe.make_agent``, then the policy's and ψ's weights (``hrlfd eval``, ``hrlfd demo extract``)."""
     import dataclasses
     from pathlib import Path
 
@@ -82,11 +81,10 @@ def load_run_agent(recipe, run_dir, device="cpu"):
         raise HrlfdError(f"'{run_dir}' has no checkpoint")
     state = load_state(path / STATE_FILE, map_location=device)
     fields = {f.name for f in dataclasses.fields(recipe.Config)}
-    saved = {**getattr(recipe.Config, "SAVED_DEFAULTS", {}), **state["config"]}  # keys newer than the run
-    cfg = recipe.Config(**{k: v for k, v in saved.items() if k in fields})
+    cfg = recipe.Config(**{k: v for k, v in state["config"].items() if k in fields})
     agent = recipe.make_agent(cfg, torch.device(device))
     agent.policy.load_state_dict(state["modules"]["policy"])
-    getattr(agent, recipe.PSI_ATTR).load_state_dict(state["modules"]["adjacency_network"])
+    agent.psi.load_state_dict(state["modules"]["adjacency_network"])
     return cfg, agent
 
 

@@ -45,9 +45,9 @@ def train_adjacency(
 
 
 def adam(params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
-    """``torch.optim.Adam`` with the fused kernel: the same update rule, one kernel for all parameters (on these
-    300-wide MLPs a step costs 0.16 ms instead of 0.57 ms on one CPU core; the manager steps once per HL
-    transition, so this is ≈10 % of a Maze run)."""
+    """``torch.optim.Adam`` with the fused kernel: the same update rule, one kernel for all parameters, so a step on
+    these small MLPs, which every update takes, costs a fraction of the default's (timings:
+    ``docs/results/micro_benchmarks.md``)."""
     return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
 
 
@@ -105,14 +105,6 @@ def resumed_collector(build, total: int, seed: int, done: int, saved: dict | Non
         load_collector_state(collector, saved)
         set_rng_state(saved["rng"])
     return collector
-
-
-def correct_subgoals(correction, batch) -> float:
-    """HIRO's off-policy correction of a sampled manager batch over the grid's cells, in place (the critic learns
-    from the corrected g; the actor's loss does not read it); returns the share of rows that kept their subgoal."""
-    g, idx = correction.correct(batch["action"], batch["obs_seq"], batch["action_seq"], batch["length"])
-    batch.set("action", g)
-    return (idx == 0).float().mean().item()
 
 
 def manager_td3_step(losses, opts, batch, q_weight: float | None, tau: float, where: str) -> dict[str, float]:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar
 
 import torch
 from tensordict import TensorDict
@@ -36,7 +35,7 @@ from hrlfd.config import (
 from hrlfd.losses.adjacency import AdjacencyLoss
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
 from hrlfd.losses.manager import ManagerLoss
-from hrlfd.modules.correction import off_policy_subgoal_correction
+from hrlfd.modules.correction import SubgoalCorrection, off_policy_subgoal_correction
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.masking import MaskedObservation
 from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
@@ -53,16 +52,6 @@ _ = "???"
 class ContinuousConfig(ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
     """The continuous agent's keys: the shared sections (:mod:`hrlfd.config`) and the family's own. Keys a task's
     file leaves null are derived by its task (:meth:`hrlfd.tasks.Task.resolve`); ``algo`` fills η₂, η₁, λ."""
-
-    #: What a key added after a run was saved means for that run: resuming or rebuilding it for evaluation fills
-    #: these into a saved config that lacks them, so an older run goes on as it was trained.
-    SAVED_DEFAULTS: ClassVar[dict[str, Any]] = {
-        "ctrl_critic_layer_norm": False,
-        "protocol": None,
-        "eval_max_steps": None,
-        "video": False,
-        "video_camera": "track",
-    }
 
     protocol: str | None = knob(
         _,
@@ -89,7 +78,10 @@ class ContinuousConfig(ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfi
         _, "Gaussian candidates of the off-policy correction (+ stored g + Δ)", "non_negative"
     )
     correction_precision: str = knob(
-        _, "the candidates' controller forward (bfloat16: ≈4× faster)", choices=("float32", "bfloat16")
+        _,
+        "the candidates' controller forward (bfloat16: for hardware with bfloat16 units; "
+        "timings: docs/results/micro_benchmarks.md)",
+        choices=("float32", "bfloat16"),
     )
     ctrl_lr_actor: float = knob(_, "controller actor's learning rate", "positive")
     ctrl_lr_critic: float = knob(_, "controller critics' learning rate", "positive")
@@ -262,7 +254,7 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
         agent.ctrl_actor,
         agent.ctrl_critics,
         potential=potential,
-        shaping_coef=cfg.shaping,
+        shaping=cfg.shaping,
         inner_dones=cfg.inner_dones,
         lookahead_correction=cfg.ctrl_lookahead_correction,
         action_low=-a_max,
@@ -328,11 +320,12 @@ def adjacency_round_due(
     return cfg.adj_retrain_frames > 0 and states_since >= cfg.adj_retrain_frames
 
 
-def manager_update(losses, opts, batch: TensorDict, cfg: ContinuousConfig, where: str) -> dict[str, float]:
-    """One TD3 iteration of the manager on an off-policy-corrected batch (the corrected g is used by the critic)."""
-    kept = 1.0
-    if cfg.off_policy_correction:
-        g, idx = off_policy_subgoal_correction(
+def correction_transform(cfg: ContinuousConfig, losses) -> SubgoalCorrection:
+    """HIRO's off-policy correction under the live controller actor, as the high-level buffer's sample-time
+    transform: ``cfg.man_candidates`` Gaussian candidates within ±``subgoal_scale`` besides the stored g and Δ."""
+
+    def correct(batch: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
+        return off_policy_subgoal_correction(
             losses.controller.actor,
             batch["action"],
             batch["obs_seq"],
@@ -344,8 +337,14 @@ def manager_update(losses, opts, batch: TensorDict, cfg: ContinuousConfig, where
             goal_dim=cfg.task.goal_dim,
             precision=getattr(torch, cfg.correction_precision),
         )
-        batch.set("action", g)
-        kept = float((idx == 0).float().mean())
+
+    return SubgoalCorrection(correct)
+
+
+def manager_update(losses, opts, batch: TensorDict, cfg: ContinuousConfig, where: str) -> dict[str, float]:
+    """One TD3 iteration of the manager on a sampled batch, off-policy-corrected by the buffer's
+    :func:`correction_transform` when it has one (the critic learns from the corrected g)."""
     out = manager_td3_step(losses, opts, batch, 1.0, cfg.man_tau, where)
-    out["correction_kept_stored"] = kept
+    kept = batch.get("subgoal_kept", None)
+    out["correction_kept_stored"] = 1.0 if kept is None else float(kept.float().mean())
     return out

@@ -235,7 +235,7 @@ def make_losses(cfg, agent: DiscreteAgent, demo, device) -> DiscreteLosses:
         agent.ctrl_critic,
         gamma=cfg.ctrl_gamma,
         potential=potential,
-        shaping_coef=cfg.shaping,
+        shaping=cfg.shaping,
         entropy_coeff=cfg.ctrl_entropy,
         gae_lambda=cfg.ctrl_gae_lambda,
         nstep=cfg.ctrl_nstep,

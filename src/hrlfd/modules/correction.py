@@ -1,4 +1,4 @@
-r"""HIRO's off-policy subgoal correction (Nachum et al. 2018), as HRAC applies it (algorithm.md §1.7).
+r"""HIRO's off-policy subgoal correction (Nachum et al. 2018), as HRAC's code (Zhang et al. 2020) applies it.
 
 A high-level transition stores the subgoal g that the manager proposed when the controller was older. Before the
 manager's critic learns from it, g is replaced by the candidate :math:`\tilde g` that best explains the actions the
@@ -18,7 +18,8 @@ For the Maze's categorical controller and absolute subgoals (:class:`CellSubgoal
 log-likelihood :math:`\sum_i \log\pi_l(a_i \mid s_i, c)` and the candidates are the stored g and every free cell.
 
 Everything is batched: one controller call on a ``(B, C, k)`` batch, no loop over rows or candidates. TorchRL has no
-relabelling of this kind; it plays the role SB3's HER plays, applied to sampled high-level batches.
+relabelling of this kind; :class:`SubgoalCorrection` applies it as a replay-buffer transform at sample time (the
+role SB3's HER plays for goal relabelling), so a high-level buffer hands out corrected batches.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import torch
+from tensordict import TensorDictBase
+from torchrl.envs.transforms import Transform
 
 
 def subgoal_candidates(
@@ -66,9 +69,8 @@ def action_log_likelihood(
         candidates: (B, C, d); obs_seq: (B, k+1, S) (s_{kt} … s_{k(t+1)}); action_seq: (B, k, A);
         length: (B,) or (B, 1) number of valid steps.
         precision: ``torch.bfloat16`` runs the controller's B·C·k forward under autocast (the scores are summed in
-            float32); it only ranks candidates, and on a 300-wide controller it picked the float32 argmax for
-            99.8 % of 512 segments, the rest near-ties (0.1 % of the score), at ≈ 1/4 of the time on a CPU with
-            AVX512-BF16.
+            float32); it only ranks candidates, so it is meant for hardware with bfloat16 units (timings:
+            ``docs/results/micro_benchmarks.md``).
     """
     b, c, _ = candidates.shape
     k = action_seq.shape[-2]
@@ -204,3 +206,39 @@ class CellSubgoalCorrection:
         best = torch.cat([score_stored, score_cells], dim=1).argmax(-1)
         cand = torch.cat([subgoal.unsqueeze(1), self.cells.to(subgoal.dtype).expand(b, -1, -1)], dim=1)
         return cand.gather(1, best.reshape(b, 1, 1).expand(b, 1, subgoal.shape[-1])).squeeze(1), best
+
+    def correct_batch(self, batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`correct` of a high-level batch's ``action`` (g), ``obs_seq``, ``action_seq`` and ``length``."""
+        return self.correct(batch["action"], batch["obs_seq"], batch["action_seq"], batch["length"])
+
+
+class SubgoalCorrection(Transform):
+    """The off-policy correction as a sample-time transform of a high-level replay buffer (extends TorchRL's
+    :class:`~torchrl.envs.transforms.Transform`; ``buffer.append_transform(SubgoalCorrection(fn))``).
+
+    On every ``sample()`` the stored subgoal ``subgoal_key`` of each row is replaced by ``correct(batch)``'s
+    relabelled g, and ``kept_key`` marks the rows whose stored g was kept (candidate 0). Nothing is written on
+    ``extend``, and the transform has no state of its own (the buffer's checkpoint holds no code or weights of it):
+    ``correct`` reads the live controller, e.g. :func:`off_policy_subgoal_correction` or
+    :meth:`CellSubgoalCorrection.correct` over the batch's ``obs_seq``, ``action_seq`` and ``length``.
+    """
+
+    def __init__(
+        self,
+        correct: Callable[[TensorDictBase], tuple[torch.Tensor, torch.Tensor]],
+        subgoal_key: str = "action",
+        kept_key: str = "subgoal_kept",
+    ) -> None:
+        super().__init__(in_keys=[], out_keys=[kept_key])
+        self.correct, self.subgoal_key, self.kept_key = correct, subgoal_key, kept_key
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        g, chosen = self.correct(tensordict)
+        tensordict.set(self.subgoal_key, g)
+        tensordict.set(self.kept_key, chosen == 0)
+        return tensordict
+
+    _call = forward
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return tensordict

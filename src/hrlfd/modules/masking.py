@@ -1,7 +1,7 @@
 r"""The controller's view of the state: blind to the goal-space coordinates (HRAC's ``no_xy``).
 
 With relative subgoals HRAC multiplies the first two state dims (x, y) by 0 before every controller actor and
-critic call (``Controller.clean_obs``, algorithm.md §1.4): the controller sees :math:`[\bar s, g]` with
+critic call (``Controller.clean_obs`` in HRAC's code): the controller sees :math:`[\bar s, g]` with
 :math:`\bar s = (0, 0, s_{[2:]})`, so that what it learns depends on the displacement g only, not on where the ant
 stands. :class:`MaskedObservation` wraps a network so that the masking cannot be forgotten by any caller
 (collector, TD3 targets, off-policy correction).
