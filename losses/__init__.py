@@ -3,12 +3,14 @@
 The paper's terms each live in the module named after them: the adjacency hinge in :mod:`.adjacency`, the
 reachability term in :mod:`.reachability`, the similarity shaping F^D in :mod:`.shaping`, the manager's TD3
 objective in :mod:`.manager`, and the controllers' objectives that add F^D to their rewards in :mod:`.controller`
-(A2C, discrete) and :mod:`.controller_td3` (TD3).
+(A2C, discrete) and :mod:`.controller_td3` (TD3). The baselines each have theirs: LfD-HRL's manager shaping
+in :mod:`.lfd_hrl`.
 """
 
 from hrlfd.losses.adjacency import AdjacencyLoss, adjacency_hinge, embedding_distance
 from hrlfd.losses.controller import ControllerA2CLoss
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
+from hrlfd.losses.lfd_hrl import LfDHRLManagerLoss, manager_loss_choice, manager_potential
 from hrlfd.losses.manager import ManagerLoss
 from hrlfd.losses.reachability import ReachabilityTerm
 from hrlfd.losses.shaping import check_shaping, similarity_shaping
@@ -19,10 +21,13 @@ __all__ = [
     "ControllerA2CLoss",
     "ControllerTD3Loss",
     "GoalTD3Loss",
+    "LfDHRLManagerLoss",
     "ManagerLoss",
     "ReachabilityTerm",
     "adjacency_hinge",
     "check_shaping",
     "embedding_distance",
+    "manager_loss_choice",
+    "manager_potential",
     "similarity_shaping",
 ]

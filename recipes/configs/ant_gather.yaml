@@ -1,7 +1,7 @@
 # HRAC's Ant Gather (8 apples, 8 bombs in a 20×20 arena; table 1.10), with HRLfD-RbRS:
 # every key of `hrlfd train ant_gather`, literal values. Each key's doc and allowed range:
-# `hrlfd config ant_gather`. `algo` fills eta_adjacency, eta_reachability and shaping where they are null
-# (hrl0 | hrac | hrl_rs | rbrs).
+# `hrlfd config ant_gather`. `algo` fills eta_adjacency, eta_reachability, shaping and manager_shaping
+# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac).
 
 # run
 recipe: ant_gather
@@ -30,6 +30,7 @@ k: 10
 eta_adjacency: null
 eta_reachability: null
 shaping: null
+manager_shaping: null
 m: 10.0
 epsilon: 1.1
 sim_sigma_s: 1.0

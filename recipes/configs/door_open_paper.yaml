@@ -1,7 +1,7 @@
 # Meta-World door-open (MT1, v3), the paper's protocol (500 episodes of 25 steps), with HRLfD-RbRS:
 # every key of `hrlfd train door_open protocol=paper`, literal values. Each key's doc and allowed range:
-# `hrlfd config door_open`. `algo` fills eta_adjacency, eta_reachability and shaping where they are null
-# (hrl0 | hrac | hrl_rs | rbrs).
+# `hrlfd config door_open`. `algo` fills eta_adjacency, eta_reachability, shaping and manager_shaping
+# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac).
 # m, subgoal_scale and the manager's three noises are null: derived from k and the hand's workspace
 # (`hrlfd config door_open` shows them resolved; why: docs/results/continuous_design_notes.md).
 
@@ -32,6 +32,7 @@ k: 5
 eta_adjacency: null
 eta_reachability: null
 shaping: null
+manager_shaping: null
 m: null
 epsilon: 1.1
 sim_sigma_s: 0.05

@@ -1,6 +1,6 @@
 # The grid Maze (HRAC's discrete task) with HRLfD-RbRS: every key of `hrlfd train maze`, literal values.
-# Each key's doc and allowed range: `hrlfd config maze`. `algo` fills eta_adjacency, eta_reachability and
-# shaping where they are null (hrl0 | hrac | hrl_rs | rbrs).
+# Each key's doc and allowed range: `hrlfd config maze`. `algo` fills eta_adjacency, eta_reachability,
+# shaping and manager_shaping where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac).
 
 # run
 recipe: maze
@@ -29,6 +29,7 @@ k: 10
 eta_adjacency: null
 eta_reachability: null
 shaping: null
+manager_shaping: null
 m: 3.0
 epsilon: 1.1
 sim_sigma_s: 1.0

@@ -14,12 +14,15 @@ from hrlfd.errors import HrlfdError
 
 T = TypeVar("T")
 
-#: Variant presets (paper §5.3): (η₂ adjacency, η₁ reachability, λ shaping). Explicit keys override them.
+#: Variant presets (paper §5.3): η₂ adjacency, η₁ reachability, λ the controller's shaping, λ_h the manager's
+#: (LfD-HRL, a baseline: Brys et al. 2015 at both levels, :mod:`hrlfd.losses.lfd_hrl`). Explicit keys override them.
 ALGO_PRESETS: dict[str, dict[str, float]] = {
-    "hrl0": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0},
-    "hrac": {"eta_adjacency": 20.0, "eta_reachability": 0.0, "shaping": 0.0},
-    "hrl_rs": {"eta_adjacency": 0.0, "eta_reachability": 20.0, "shaping": 1.0},
-    "rbrs": {"eta_adjacency": 20.0, "eta_reachability": 20.0, "shaping": 1.0},
+    "hrl0": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
+    "hrac": {"eta_adjacency": 20.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
+    "hrl_rs": {"eta_adjacency": 0.0, "eta_reachability": 20.0, "shaping": 1.0, "manager_shaping": 0.0},
+    "rbrs": {"eta_adjacency": 20.0, "eta_reachability": 20.0, "shaping": 1.0, "manager_shaping": 0.0},
+    "lfd_hrl": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 1.0, "manager_shaping": 1.0},
+    "lfd_hrl_ac": {"eta_adjacency": 20.0, "eta_reachability": 0.0, "shaping": 1.0, "manager_shaping": 1.0},
 }
 
 
@@ -161,7 +164,7 @@ class RunConfig:
     """What a run is: recipe, variant, seed, budget, demo, device, logging, collection, evaluation, checkpoints."""
 
     recipe: str = knob(_, "the task's recipe name (hrlfd train <recipe>)")
-    algo: str = knob(_, "variant: fills η₂, η₁, λ left null", choices=tuple(ALGO_PRESETS))
+    algo: str = knob(_, "variant: fills η₂, η₁, λ, λ_h left null", choices=tuple(ALGO_PRESETS))
     seed: int = knob(_, "seed of torch, NumPy, Python and the envs")
     frames: int = knob(_, "env steps of the run (all phases)", "positive")
     demo: str | None = knob(_, "a shipped demo name or a demo file; null: none (hrl0, hrac ignore it)")
@@ -190,7 +193,7 @@ class RunConfig:
 
 @dataclasses.dataclass
 class HierarchyConfig:
-    """The two levels and the paper's terms: k, η₂ (adjacency), η₁ (reachability), λ (shaping), m, ε_k."""
+    """The two levels and the paper's terms: k, η₂ (adjacency), η₁ (reachability), λ (shaping), m, ε_k; λ_h."""
 
     k: int = knob(_, "subgoal period: the manager proposes a subgoal every k steps", "at_least_one")
     eta_adjacency: float | None = knob(
@@ -200,6 +203,11 @@ class HierarchyConfig:
         _, "η₁, the reachability term's weight (null: from algo)", "non_negative"
     )
     shaping: float | None = knob(_, "λ, the similarity shaping's weight (null: from algo)", "non_negative")
+    manager_shaping: float | None = knob(
+        _,
+        "λ_h, LfD-HRL's shaping of the manager by the demo's (s, g) pairs (null: from algo)",
+        "non_negative",
+    )
     m: float | None = knob(
         _, "reachability radius in steps: subgoals within m steps of the demo are free", "non_negative"
     )
@@ -219,8 +227,8 @@ class HierarchyConfig:
 
     @property
     def uses_demo(self) -> bool:
-        """True when a demonstration term is on (η₁ > 0 or λ > 0); HRL-0 and HRAC ignore any demo."""
-        return bool(self.eta_reachability) or bool(self.shaping)
+        """True when a demonstration term is on (η₁, λ or λ_h > 0); HRL-0 and HRAC ignore any demo."""
+        return bool(self.eta_reachability) or bool(self.shaping) or bool(self.manager_shaping)
 
 
 @dataclasses.dataclass

@@ -34,6 +34,7 @@ from hrlfd.config import (
 )
 from hrlfd.losses.adjacency import AdjacencyLoss
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
+from hrlfd.losses.lfd_hrl import manager_loss_choice
 from hrlfd.losses.manager import ManagerLoss
 from hrlfd.modules.correction import SubgoalCorrection, off_policy_subgoal_correction
 from hrlfd.modules.hierarchical import ManagerStep
@@ -219,7 +220,8 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
     """The manager's TD3 with its two hinges, the controller's TD3 with the similarity shaping, ψ's contrastive
     loss; ``time_limit_terminal`` makes both TD targets stop at a time-out."""
     task, s = cfg.task, agent.subgoal_scale
-    man = ManagerLoss(
+    man_cls, lfd = manager_loss_choice(demo, cfg.manager_shaping, cfg.k, cfg.sim_sigma_s, cfg.sim_sigma_g)
+    man = man_cls(
         agent.manager.module,
         agent.man_critics,
         adjacency_network=agent.psi_goal,
@@ -237,6 +239,7 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
         policy_noise=cfg.man_policy_noise,
         noise_clip=cfg.man_noise_clip,
         loss_function="smooth_l1",
+        **lfd,
     )
     potential = None
     if demo is not None and cfg.shaping > 0:

@@ -28,6 +28,7 @@ from hrlfd.config import (
 from hrlfd.data.demo import maze_reach_points
 from hrlfd.envs.maze import MAZE_SHAPE, cell_distance_table, wall_grid
 from hrlfd.losses import AdjacencyLoss, ControllerA2CLoss, ManagerLoss, ReachabilityTerm
+from hrlfd.losses.lfd_hrl import manager_loss_choice
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
@@ -202,7 +203,8 @@ def make_reachability(cfg, demo) -> ReachabilityTerm | None:
 
 
 def make_losses(cfg, agent: DiscreteAgent, demo, device) -> DiscreteLosses:
-    man = ManagerLoss(
+    man_cls, lfd = manager_loss_choice(demo, cfg.manager_shaping, cfg.k, cfg.sim_sigma_s, cfg.sim_sigma_g)
+    man = man_cls(
         agent.manager.module,
         agent.man_critics,
         adjacency_network=agent.psi,
@@ -219,6 +221,7 @@ def make_losses(cfg, agent: DiscreteAgent, demo, device) -> DiscreteLosses:
         policy_noise=0.0,
         noise_clip=0.0,
         loss_function="l2",
+        **lfd,
     ).to(device)
     potential = None
     if demo is not None and cfg.shaping > 0:
