@@ -124,3 +124,19 @@ def test_the_presets_build_the_lfd_hrl_manager_on_the_maze(algo, eta_adjacency):
     losses = recipe.make_losses(cfg, agent, load_demo("maze_q4"), torch.device("cpu"))
     assert isinstance(losses.manager, LfDHRLManagerLoss)
     assert len(losses.manager.manager_potential.demo_features) == -(-len(load_demo("maze_q4")) // cfg.k)
+
+
+def test_the_manager_step_logs_the_manager_shaping_reward():
+    from types import SimpleNamespace
+
+    from hrlfd.training import manager_td3_step
+
+    lfd, _, _ = _losses(2.0)
+    opts = {
+        "man_critic": torch.optim.Adam(lfd.critic_parameters(), lr=1e-3),
+        "man_actor": torch.optim.Adam(lfd.actor_parameters(), lr=1e-3),
+    }
+    td = _batch()
+    expected = lfd.manager_shaping_reward(td).mean().item()
+    out = manager_td3_step(SimpleNamespace(manager=lfd), opts, td, 1.0, 0.005, "test")
+    assert out["manager_shaping_reward"] == pytest.approx(expected)

@@ -113,10 +113,9 @@ def manager_td3_step(losses, opts, batch, q_weight: float | None, tau: float, wh
     man = losses.manager
     q_loss, q_meta = man.value_loss(batch)
     out = {"loss_manager_critic": check_loss("loss_manager_critic", q_loss.item(), where)}
-    if "reachability_hinge" in q_meta:  # the reward form: H of the stored subgoals, in the critic's target
-        out["reachability_hinge"] = check_loss(
-            "reachability_hinge", q_meta["reachability_hinge"].item(), where
-        )
+    for name in ("reachability_hinge", "manager_shaping_reward"):  # terms of the critic's target, when on
+        if name in q_meta:
+            out[name] = check_loss(name, q_meta[name].item(), where)
     opts["man_critic"].zero_grad(set_to_none=True)
     q_loss.backward()
     check_grads("loss_manager_critic", man.critic_parameters(), where)
