@@ -95,6 +95,23 @@ def test_demo_validates_and_round_trips(task, demos):
 
 
 @pytest.mark.parametrize("task", list(RECIPES))
+def test_demo_rewards_are_the_envs_and_sum_to_the_return(task, demos):
+    """r_t is Meta-World's reward for a_t at s_t: replaying the actions in the demo's episode gives them back."""
+    from hrlfd.envs.metaworld_env import make_metaworld_env
+
+    demo = load_demo(demos[task], env_id=METAWORLD_DEMO_ENV_IDS[task])
+    assert demo.rewards.shape == (len(demo),) and demo.rewards.dtype == torch.float32
+    assert float(demo.rewards.double().sum()) == pytest.approx(demo.metadata["return"], rel=1e-6)
+    env = make_metaworld_env(task, 0)._env
+    for _ in range(demo.metadata["episode"] + 1):  # the episodes before the demo's pick the same variations
+        obs, _ = env.reset()
+    assert torch.equal(torch.from_numpy(obs), demo.states[0])
+    replayed = [env.step(a)[1] for a in demo.actions.numpy()]
+    env.close()
+    assert torch.equal(torch.tensor(replayed, dtype=torch.float32), demo.rewards)
+
+
+@pytest.mark.parametrize("task", list(RECIPES))
 def test_higher_quality_is_not_slower_to_succeed(task):
     """Success speed = success rate / mean steps to success of the noisy expert, measured over 6 episodes."""
     speed = {}
@@ -326,16 +343,16 @@ def test_controller_critics_have_layer_norm_on_metaworld_only():
     assert critic_norms(make_agent(ant, torch.device("cpu"))) == 0  # HRAC's plain MLPs
 
 
-def test_a_run_saved_before_the_layer_norm_key_resumes_with_its_plain_critics(tmp_path):
+def test_a_run_saved_by_an_earlier_version_is_refused_in_one_line(tmp_path, capsys):
+    from conftest import assert_one_line_error
+
     from hrlfd.checkpoint import checkpoint_path, load_state
-    from hrlfd.cli import resume_training
+    from hrlfd.cli import main
 
     run_dir = tmp_path / "old"
-    cfg = build_config(
-        "drawer_open", [*TINY, f"run_dir={run_dir}", "algo=hrac", "ctrl_critic_layer_norm=false"]
-    )
+    cfg = build_config("drawer_open", [*TINY, f"run_dir={run_dir}", "algo=hrac"])
     continuous.train(cfg)
-    # what the code before the key saved: both saved configs without it
+    # what a version before the key saved: both saved configs without it
     config_yaml = run_dir / "config.yaml"
     lines = config_yaml.read_text().splitlines(keepends=True)
     config_yaml.write_text("".join(line for line in lines if not line.startswith("ctrl_critic_layer_norm")))
@@ -343,8 +360,13 @@ def test_a_run_saved_before_the_layer_norm_key_resumes_with_its_plain_critics(tm
     state = load_state(state_file)  # weights_only=True
     del state["config"]["ctrl_critic_layer_norm"]
     torch.save(state, state_file)
-    assert "ctrl_critic_layer_norm" not in load_config(run_dir)
-    # with the new default (LayerNorm) the saved critics would not load; the run goes on with plain ones
-    assert resume_training(run_dir, frames=225) == run_dir
-    assert [int(r["frames"]) for r in rows(run_dir)] == [75, 150, 225]
-    assert load_config(run_dir)["ctrl_critic_layer_norm"] is False
+    before = rows(run_dir)
+    capsys.readouterr()
+    for argv in (
+        ["train", "--resume", str(run_dir), "frames=225"],
+        ["eval", str(run_dir), "--episodes", "1"],
+    ):
+        code = main(argv)
+        line = assert_one_line_error(code, capsys.readouterr().err, "saved by an earlier version")
+        assert "ctrl_critic_layer_norm" in line
+    assert rows(run_dir) == before  # nothing was trained or written

@@ -116,6 +116,17 @@ def apply_algo_preset(cfg: Any) -> None:
             setattr(cfg, key, value)
 
 
+def require_saved_keys(schema: type, saved: dict[str, Any], run_dir: str | Path) -> None:
+    """Refuse, in one line, a run whose saved config lacks keys of ``schema``: it was saved by an earlier version
+    of hrlfd, whose defaults for those keys are not known here, so it cannot be resumed or rebuilt."""
+    missing = [f.name for f in dataclasses.fields(schema) if f.init and f.name not in saved]
+    if missing:
+        raise HrlfdError(
+            f"run '{run_dir}' was saved by an earlier version of hrlfd (its config lacks "
+            f"{', '.join(missing[:5])}{', …' if len(missing) > 5 else ''}): it cannot be resumed or evaluated"
+        )
+
+
 def require(cond: bool, message: str) -> None:
     if not cond:
         raise HrlfdError(message)

@@ -74,12 +74,14 @@ def load_run_agent(recipe, run_dir, device="cpu"):
     from pathlib import Path
 
     from hrlfd.checkpoint import STATE_FILE, checkpoint_path, load_state
+    from hrlfd.config import require_saved_keys
     from hrlfd.errors import HrlfdError
 
     path = checkpoint_path(Path(run_dir))
     if path is None:
         raise HrlfdError(f"'{run_dir}' has no checkpoint")
     state = load_state(path / STATE_FILE, map_location=device)
+    require_saved_keys(recipe.Config, state["config"], run_dir)
     fields = {f.name for f in dataclasses.fields(recipe.Config)}
     cfg = recipe.Config(**{k: v for k, v in state["config"].items() if k in fields})
     agent = recipe.make_agent(cfg, torch.device(device))
