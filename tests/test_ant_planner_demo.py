@@ -7,7 +7,7 @@ import torch
 from hrlfd.cli import main
 from hrlfd.data.ant_demos import register_ant_validators
 from hrlfd.data.ant_maze_planner import WALL_MARGIN, cell_route, make_ant_maze_demo
-from hrlfd.data.demo import load_demo
+from hrlfd.data.demo import DemoError, load_demo
 from hrlfd.envs.ant_maze import ANT_MAZE_ENV_ID, ANT_MAZE_EVAL_GOAL, AntMazeEnv
 from hrlfd.envs.ant_model import maze_walls
 from hrlfd.modules.similarity import SimilarityPotential
@@ -61,6 +61,18 @@ def test_potential_on_a_demo_without_actions(demos):
     far = demo.states.clone()
     far[:, :2] += 30.0
     assert phi(far, demo.subgoals, torch.zeros(len(demo), 8)).max() < 1e-6
+
+
+def test_kinematic_demos_hold_no_rewards(demos):
+    """The planner demos are not simulated: no env rewards, and a method that needs them refuses in one line."""
+    demo = demos[5]
+    assert demo.rewards is None
+    with pytest.raises(DemoError) as err:
+        demo.env_rewards("ForgER")
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith(
+        f"demo '{ANT_MAZE_ENV_ID} (planner)': ForgER needs the per-step"
+    )
 
 
 def test_cli_makes_and_rejects(tmp_path, capsys):

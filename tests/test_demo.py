@@ -174,6 +174,21 @@ BAD_FILES = {
     "unknown env": (dict(env_id="hrlfd/Nope-v0"), "unknown env_id 'hrlfd/Nope-v0' (known: "),
     "subgoal kind": (dict(subgoal_kind="egocentric"), "subgoal_kind"),
     "metadata": (dict(metadata={"quality": 1, 2: "x"}), "metadata key 2"),
+    "rewards shape": (dict(rewards=torch.zeros(4, 1)), "rewards must be float32 of shape (T,)"),
+    "rewards length": (
+        dict(rewards=torch.zeros(3)),
+        "length mismatch between states, subgoals, actions and rewards",
+    ),
+    "rewards int": (dict(rewards=torch.zeros(4, dtype=torch.int64)), "rewards must be float32 of shape (T,)"),
+    "rewards NaN": (
+        dict(rewards=torch.tensor([0.1, 0.0, float("nan"), 0.1])),
+        "rewards contain NaN (first at step 2)",
+    ),
+    "rewards inf": (
+        dict(rewards=torch.tensor([0.1, float("-inf"), 0.0, 0.1])),
+        "rewards contain inf (first at step 1)",
+    ),
+    "rewards list": (dict(rewards=[0.1] * 4), "rewards must be a torch.Tensor or None, got list"),
     "not a demo": (dict(format="something-else"), "not an hrlfd demo"),
     "version": (dict(version=7), "version 7"),
 }

@@ -1,5 +1,7 @@
 """``hrlfd demo extract``: a successful but suboptimal episode of a run's agent becomes a demo."""
 
+import dataclasses
+
 import pytest
 import torch
 from conftest import TINY_MAZE
@@ -72,12 +74,17 @@ def test_extracted_demo_is_the_ranked_successful_episode(tmp_path):
         assert (demo.subgoals == torch.tensor(MAZE_GOAL, dtype=torch.float32)).all()
         assert demo.metadata["success_rate"] == pytest.approx(reached.float().mean().item())
         assert demo.metadata["return"] == pytest.approx(5.8, abs=1e-4)  # reaching G from S
+        # the env rewards of the episode, step by step: they sum to the measured return and are the Maze's
+        assert torch.equal(demo.rewards, td["next", "reward"][i, : len(demo), 0])
+        assert float(demo.rewards.double().sum()) == pytest.approx(demo.metadata["return"], abs=1e-5)
+        assert torch.equal(dataclasses.replace(demo, rewards=None).env_rewards("test"), demo.rewards)
     path = tmp_path / "median.pt"
     from hrlfd.data.demo import save_demo
 
     save_demo(demos["median"], path)
     again = load_demo(path, env_id=MAZE_ENV_ID)
     assert torch.equal(again.states, demos["median"].states) and again.metadata["pick"] == "median"
+    assert torch.equal(again.rewards, demos["median"].rewards)
 
 
 def test_no_successful_episode_is_a_clear_error():
@@ -119,3 +126,5 @@ def test_cli_extracts_from_a_run(tmp_path, capsys, monkeypatch):
     assert capsys.readouterr().out.strip().splitlines()[-1] == f"demo: {out}"
     demo = load_demo(out, env_id=MAZE_ENV_ID)
     assert demo.metadata["source"] == "extracted" and demo.metadata["pick"] == "worst"
+    assert demo.rewards.shape == (len(demo),)
+    assert float(demo.rewards.double().sum()) == pytest.approx(demo.metadata["return"], abs=1e-5)

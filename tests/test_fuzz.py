@@ -68,6 +68,7 @@ def bad_demo_payload(draw) -> object:
                 "length",
                 "empty",
                 "metadata",
+                "rewards",
             ]
         )
     )
@@ -114,7 +115,28 @@ def bad_demo_payload(draw) -> object:
         p.update(states=p["states"][:0], subgoals=p["subgoals"][:0], actions=p["actions"][:0])
     elif kind == "metadata":
         p["metadata"] = draw(st.one_of(st.lists(st.integers(), max_size=3), st.integers(), st.text()))
+    elif kind == "rewards":
+        p["rewards"] = draw(bad_rewards())
     return p
+
+
+@st.composite
+def bad_rewards(draw) -> object:
+    """A ``rewards`` entry that is not (T,) float32 finite: wrong shape or length, dtype, a non-finite value, or
+    not a tensor."""
+    kind = draw(st.sampled_from(["shape", "length", "dtype", "non_finite", "not_a_tensor"]))
+    if kind == "shape":
+        return torch.zeros(draw(st.sampled_from([(), (T, 1), (1, T), (T, 2)])))
+    if kind == "length":
+        return torch.zeros(draw(st.integers(0, 2 * T).filter(lambda n: n != T)))
+    if kind == "dtype":
+        dtype = draw(st.sampled_from([torch.float64, torch.float16, torch.int64, torch.int32, torch.bool]))
+        return torch.zeros(T, dtype=dtype)
+    if kind == "non_finite":
+        r = torch.zeros(T)
+        r[draw(step)] = draw(st.sampled_from([np.nan, np.inf, -np.inf]))
+        return r
+    return draw(st.one_of(st.just([0.0] * T), st.text(max_size=4), st.integers(), st.floats()))
 
 
 def test_fuzz_malformed_demo_files(monkeypatch):
@@ -122,7 +144,7 @@ def test_fuzz_malformed_demo_files(monkeypatch):
         raise AssertionError("a generated demo was accepted and reached training")
 
     monkeypatch.setattr(hrlfd.run.directory, "create_run_dir", no_training)  # the first step of a fresh run
-    seen = {"n": 0}
+    seen = {"n": 0, "rewards": 0}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
 
@@ -130,6 +152,7 @@ def test_fuzz_malformed_demo_files(monkeypatch):
         @given(payload=bad_demo_payload(), garbage=st.binary(max_size=64), raw=st.booleans())
         def case(payload, garbage, raw):
             seen["n"] += 1
+            seen["rewards"] += isinstance(payload, dict) and "rewards" in payload
             path = tmp / f"demo{seen['n']}.pt"
             if raw and seen["n"] % 5 == 0:
                 path.write_bytes(garbage)
@@ -143,7 +166,7 @@ def test_fuzz_malformed_demo_files(monkeypatch):
             assert not run_dir.exists()
 
         case()
-    assert seen["n"] >= 450
+    assert seen["n"] >= 450 and seen["rewards"] >= 10  # malformed rewards entries among them
 
 
 @st.composite

@@ -24,6 +24,7 @@ from hrlfd.data.demo_maze import (
     import_authors_maze,
     maze_reach_points,
     maze_reached_goal,
+    maze_step_rewards,
 )
 from hrlfd.data.demo_maze import _load_npy as _load_npy  # imported from here by the Ant importer
 from hrlfd.data.demo_validation import ENV_VALIDATORS, check_continuous_layout, validate_demo
@@ -47,6 +48,7 @@ __all__ = [
     "load_demo",
     "maze_reach_points",
     "maze_reached_goal",
+    "maze_step_rewards",
     "save_demo",
     "shipped_demos",
     "summarize_demo",
@@ -70,7 +72,8 @@ def save_demo(demo: Demonstration, path: str | os.PathLike) -> Path:
     """Validate ``demo`` and write it atomically to ``path`` in the one hrlfd demo format; return the path.
 
     The file is :func:`torch.save` of a plain dict ``{"format": "hrlfd-demo", "version": 1, "env_id",
-    "subgoal_kind", "states", "subgoals", "actions", "metadata"}``.
+    "subgoal_kind", "states", "subgoals", "actions", "metadata"}``, plus ``"rewards"`` ((T,) float32 r_t, the env
+    reward for a_t at s_t) when the demo holds them; a demo without rewards gives the same file as before.
     """
     path = Path(path)
     validate_demo(demo, str(path))
@@ -84,6 +87,8 @@ def save_demo(demo: Demonstration, path: str | os.PathLike) -> Path:
         "actions": None if demo.actions is None else demo.actions.detach().cpu().contiguous().clone(),
         "metadata": dict(demo.metadata),
     }
+    if demo.rewards is not None:
+        payload["rewards"] = demo.rewards.detach().cpu().contiguous().clone()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
@@ -113,6 +118,7 @@ def _resolve(name_or_path: str | os.PathLike) -> Path:
 def load_demo(name_or_path: str | os.PathLike, env_id: str | None = None) -> Demonstration:
     """Load and validate a demo: a shipped name (see :func:`shipped_demos`) or a file path.
 
+    A file without a ``"rewards"`` entry (every file written before they existed) loads with ``rewards=None``.
     Raises :class:`DemoError` if the file is missing or unreadable, is not an hrlfd demo, fails
     :func:`validate_demo`, or (when ``env_id`` is given) belongs to another env.
     """
@@ -139,6 +145,7 @@ def load_demo(name_or_path: str | os.PathLike, env_id: str | None = None) -> Dem
         env_id=raw["env_id"],
         subgoal_kind=raw["subgoal_kind"],
         metadata=raw["metadata"],
+        rewards=raw.get("rewards"),
     )
     validate_demo(demo, src)
     if env_id is not None and demo.env_id != env_id:

@@ -1,4 +1,4 @@
-"""Maze demo facts (goal reached, reach points, recomputed return) and the importer of the authors' NumPy demos.
+"""Maze demo facts (goal reached, reach points, recomputed return and per-step rewards) and the authors' importer.
 
 The authors' Maze demos are the HRLfD-RbRS paper's (Gao et al., Neural Processing Letters 56:184, 2024) three-file
 NumPy demos ``Maze_{state,action,subgoal}_demo_*.npy``.
@@ -60,6 +60,30 @@ def demo_return(demo: Demonstration) -> float | None:
     return round(0.1 * (d0 - d_end), 6)
 
 
+def maze_step_rewards(states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
+    """The Maze's reward for the transitions ``states → next_states`` (cells (row, col) of any leading shape (..., 2)),
+    float32 of shape (...): r = 0.1 · sign(d(s) − d(s')) with d the BFS distance to G (:class:`MazeEnv`'s own
+    definition: a step toward G earns 0.1, one away −0.1, a bump into a wall 0, entering G 0.1)."""
+    dist = bfs_distances()
+    s, s_next = states.round().long(), next_states.round().long()
+    d_old, d_new = dist[s[..., 0], s[..., 1]], dist[s_next[..., 0], s_next[..., 1]]
+    return 0.1 * torch.sign(d_old - d_new).to(torch.float32)
+
+
+def recompute_step_rewards(demo: Demonstration) -> torch.Tensor | None:
+    """(T,) float32 per-step env rewards r_t of a demo recomputed from its states, where the env allows (else None).
+
+    Maze: r_t = :func:`maze_step_rewards` (s_t, s_{t+1}). The state after the last action is not stored: it is G if
+    the demo reaches the goal (r_{T−1} = 0.1, exact), else taken as the last state (r_{T−1} = 0, exact to ±0.1 on
+    that one step, the convention of :func:`demo_return`, whose value the rewards sum to).
+    """
+    if demo.env_id != MAZE_ENV_ID:
+        return None
+    cells = maze_cells(demo)
+    last = torch.tensor([MAZE_GOAL]) if maze_reached_goal(demo) else cells[-1:]
+    return maze_step_rewards(cells, torch.cat([cells[1:], last]))
+
+
 def _load_npy(path: str | os.PathLike, what: str) -> np.ndarray:
     p = Path(path)
     if not p.is_file():
@@ -79,7 +103,8 @@ def import_authors_maze(
 
     Expected: states (T, 2) integer (row, col) before each action; actions (T,) integer 0=up, 1=down, 2=left,
     3=right; subgoals (T, 1, 2) (or (T, 2)) float absolute (row, col). Metadata: source="authors", steps, the
-    recomputed return and reached_goal.
+    recomputed return and reached_goal. The files hold no rewards: ``rewards`` stays None (the Maze's are
+    recomputed from the states by :meth:`~hrlfd.data.demonstration.Demonstration.env_rewards`).
     """
     states = _load_npy(states_path, "states")
     actions = _load_npy(actions_path, "actions")

@@ -65,6 +65,32 @@ def _check_finite(name: str, x: torch.Tensor, source: str) -> None:
             raise _err(source, f"{name} contain inf (first at step {_first_bad(inf)})")
 
 
+def _check_rewards_type(rewards: Any, source: str) -> None:
+    """Rewards, when present: a float32 tensor of shape (T,) (r_t, the env reward for a_t at s_t)."""
+    if rewards is None:
+        return
+    if not isinstance(rewards, torch.Tensor):
+        raise _err(source, f"rewards must be a torch.Tensor or None, got {type(rewards).__name__}")
+    if rewards.dtype != torch.float32 or rewards.dim() != 1:
+        raise _err(
+            source,
+            f"rewards must be float32 of shape (T,), got {rewards.dtype} of shape {tuple(rewards.shape)}",
+        )
+
+
+def _check_lengths(demo: Demonstration, source: str) -> None:
+    """States, subgoals, actions and rewards (those present) have the same number of steps T ≥ 1."""
+    names = ["states", "subgoals", "actions"] + (["rewards"] if demo.rewards is not None else [])
+    lengths = {n: getattr(demo, n).shape[0] for n in names if getattr(demo, n) is not None}
+    if len(set(lengths.values())) > 1:
+        listed = ", ".join(f"{k} {v}" for k, v in lengths.items())
+        raise _err(
+            source, f"length mismatch between {', '.join(names[:-1])} and {names[-1]} ({listed} steps)"
+        )
+    if lengths["states"] == 0:
+        raise _err(source, "is empty (0 steps)")
+
+
 def _check_plain(value: Any, where: str, source: str) -> None:
     """Metadata must be plain Python (loadable with ``weights_only=True``)."""
     if value is None or type(value) in (bool, int, float, str):  # exact: np.float64 subclasses float
@@ -127,8 +153,9 @@ ENV_VALIDATORS: dict[str, Callable[[Demonstration, str], None]] = {MAZE_ENV_ID: 
 def validate_demo(demo: Demonstration, source: str = "demo") -> None:
     """Raise :class:`DemoError` (one line naming ``source``) unless ``demo`` is a well-formed demo of a known env.
 
-    Generic checks: tensor types and dtypes, (T, S) states and (T, G) subgoals, T ≥ 1, equal lengths, finite
-    values, a valid subgoal kind, plain metadata; then the env's own checks from :data:`ENV_VALIDATORS`.
+    Generic checks: tensor types and dtypes, (T, S) states and (T, G) subgoals, (T,) float32 rewards if present,
+    T ≥ 1, equal lengths, finite values, a valid subgoal kind, plain metadata; then the env's own checks from
+    :data:`ENV_VALIDATORS`.
     """
     if not isinstance(demo, Demonstration):
         raise _err(source, f"expected a Demonstration, got {type(demo).__name__}")
@@ -153,20 +180,16 @@ def validate_demo(demo: Demonstration, source: str = "demo") -> None:
                 source,
                 f"actions must be int64 (T,) or float32 (T, A), got {a.dtype} of shape {tuple(a.shape)}",
             )
-    lengths = {"states": demo.states.shape[0], "subgoals": demo.subgoals.shape[0]}
-    if a is not None:
-        lengths["actions"] = a.shape[0]
-    if len(set(lengths.values())) > 1:
-        listed = ", ".join(f"{k} {v}" for k, v in lengths.items())
-        raise _err(source, f"length mismatch between states, subgoals and actions ({listed} steps)")
-    if lengths["states"] == 0:
-        raise _err(source, "is empty (0 steps)")
+    _check_rewards_type(demo.rewards, source)
+    _check_lengths(demo, source)
     if demo.subgoal_kind == "relative" and demo.subgoals.shape[1] > demo.states.shape[1]:
         raise _err(source, "relative subgoals have more dims than the states")
     _check_finite("states", demo.states, source)
     _check_finite("subgoals", demo.subgoals, source)
     if a is not None:
         _check_finite("actions", a, source)
+    if demo.rewards is not None:
+        _check_finite("rewards", demo.rewards, source)
     if not isinstance(demo.metadata, dict):
         raise _err(source, f"metadata must be a dict, got {type(demo.metadata).__name__}")
     _check_plain(demo.metadata, "metadata", source)

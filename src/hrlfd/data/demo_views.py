@@ -8,13 +8,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hrlfd.data.demo_maze import demo_return, maze_cells, maze_reached_goal
+from hrlfd.data.demo_maze import demo_return, maze_cells, maze_reached_goal, recompute_step_rewards
 from hrlfd.data.demonstration import DemoError, Demonstration
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_GOAL, MAZE_SHAPE, MAZE_START, wall_grid
 
 
 def summarize_demo(demo: Demonstration) -> str:
-    """A few human-readable lines: env, length, subgoal kind, actions, (recomputed) return, goal reach, metadata."""
+    """A few human-readable lines: env, length, subgoal kind, actions, (recomputed) return, goal reach, whether the
+    demo holds per-step env rewards (and their sum), metadata."""
     if demo.actions is None:
         acts = "no actions"
     elif demo.actions.dtype == torch.int64:
@@ -40,10 +41,23 @@ def summarize_demo(demo: Demonstration) -> str:
             )
     elif "return" in demo.metadata:
         lines.append(f"return: {demo.metadata['return']} (recorded)")
+    lines.append(_rewards_line(demo))
     if demo.metadata:
         meta = ", ".join(f"{k}={v}" for k, v in demo.metadata.items())
         lines.append(f"metadata: {meta}")
     return "\n".join(lines)
+
+
+def _rewards_line(demo: Demonstration) -> str:
+    """Whether the demo holds its per-step env rewards r_t, their sum; else whether they can be recomputed."""
+    if demo.rewards is not None:
+        return f"rewards: recorded per step (sum {float(demo.rewards.double().sum()):.4f})"
+    recomputed = recompute_step_rewards(demo)
+    if recomputed is not None:
+        return (
+            f"rewards: not recorded; recomputed from the states (sum {float(recomputed.double().sum()):.4f})"
+        )
+    return "rewards: not recorded (methods that need them, such as ForgER, refuse this demo)"
 
 
 def draw_maze_demo(demo: Demonstration, path: str | os.PathLike) -> Path:

@@ -9,7 +9,8 @@ they are ranked by their length, fewest steps first; on Ant Gather every episode
 
 The demo keeps what the agent did, step by step: the state :math:`s_t` before each action, the subgoal
 :math:`g_t` the controller actually followed (after the subgoal transition h, in the run's own convention —
-absolute cells on the Maze, relative offsets on the continuous tasks) and the action :math:`a_t`; its metadata
+absolute cells on the Maze, relative offsets on the continuous tasks), the action :math:`a_t` and the env reward
+:math:`r_t` it received (the rollout's ``("next", "reward")``, which sums to the episode's return); its metadata
 records the run, the pick, the episode's steps and return and the success rate of the ``N`` episodes, so the demo's
 quality is measured, not asserted.
 """
@@ -86,6 +87,7 @@ def demo_from_rollout(rollout: TensorDictBase, info: RolloutInfo, pick: str = "m
         states=rollout["observation"][i, :length].float().contiguous(),
         subgoals=rollout["subgoal"][i, :length].float().contiguous(),
         actions=actions.contiguous(),
+        rewards=rollout["next", "reward"][i, :length].reshape(length).float().contiguous(),
         env_id=info.env_id,
         subgoal_kind=info.subgoal_kind,
         metadata={

@@ -8,7 +8,8 @@ wall) or to return after a random action pushed it off.
 
 Recorded like the authors' demos: the state before each action, the planner's action *before* the env's 25 %
 random replacement, and the absolute subgoal in use, re-chosen every ``k`` steps as the cell ``k`` steps ahead on
-the planner's route (or the target if closer).
+the planner's route (or the target if closer); and the env reward r_t of each step (the reward the env returned for
+that action at s_t), which sums to the recorded return.
 
 ``python -m hrlfd.data.maze_demos`` regenerates the shipped files ``demos/maze_q{3,4,5}.pt``.
 """
@@ -81,13 +82,14 @@ def target_cell(d_end: int) -> Cell:
 
 def _rollout(
     planner: _BfsPlanner, seed: int, k: int
-) -> tuple[list[Cell], list[int], list[Cell], float, bool]:
-    """One episode in ``MazeEnv(seed=seed)``: states, planner actions, subgoals, return, reached_goal."""
+) -> tuple[list[Cell], list[int], list[Cell], list[float], float, bool]:
+    """One episode in ``MazeEnv(seed=seed)``: states, planner actions, subgoals, env rewards, return, reached_goal."""
     env = MazeEnv(seed=seed)
     td = env.reset()
     states: list[Cell] = []
     actions: list[int] = []
     subgoals: list[Cell] = []
+    rewards: list[float] = []
     total = 0.0
     subgoal = planner.target
     terminated = False
@@ -103,12 +105,13 @@ def _rollout(
         subgoals.append(subgoal)
         td["action"] = torch.tensor(a, dtype=torch.int64)
         nxt = env.step(td)["next"]
-        total += float(nxt["reward"])
+        rewards.append(float(nxt["reward"]))
+        total += rewards[-1]
         terminated = bool(nxt["terminated"])
         if bool(nxt["done"]):
             break
         td = nxt
-    return states, actions, subgoals, round(total, 6), terminated
+    return states, actions, subgoals, rewards, round(total, 6), terminated
 
 
 def make_maze_demo(quality: int, seed: int = 0, k: int = 10, max_seeds: int = 100) -> Demonstration:
@@ -125,12 +128,13 @@ def make_maze_demo(quality: int, seed: int = 0, k: int = 10, max_seeds: int = 10
     planner = _BfsPlanner(target)
     lo, hi = RETURN_BAND[quality]
     for s in range(seed, seed + max_seeds):
-        states, actions, subgoals, ret, reached = _rollout(planner, s, k)
+        states, actions, subgoals, rewards, ret, reached = _rollout(planner, s, k)
         if lo - _TOL <= ret <= hi + _TOL and (reached or quality != 5):
             return Demonstration(
                 states=torch.tensor(states, dtype=torch.float32),
                 subgoals=torch.tensor(subgoals, dtype=torch.float32),
                 actions=torch.tensor(actions, dtype=torch.int64),
+                rewards=torch.tensor(rewards, dtype=torch.float32),
                 env_id=MAZE_ENV_ID,
                 subgoal_kind="absolute",
                 metadata={

@@ -15,7 +15,8 @@ metadata stores its success rate and mean steps to success; the demo is the firs
 The demo holds ⟨s_t, g_t, a_t⟩ for t < T (T = the step of the first success): the 39-d states, the 4-d actions, and
 relative hand subgoals in hindsight every k steps, :math:`g_t = \mathrm{hand}(s_{\min(kj+k, T)}) -
 \mathrm{hand}(s_t)` for t in segment j (:func:`hrlfd.data.ant_demos.hindsight_subgoals` with ``goal_dim`` 3), i.e.
-what each k-step segment actually reached, carried through the segment by h(s, g, s') = φ(s) + g − φ(s').
+what each k-step segment actually reached, carried through the segment by h(s, g, s') = φ(s) + g − φ(s'); and
+the env reward r_t of each step (Meta-World's reward for a_t at s_t), which sums to the recorded ``return``.
 
 :func:`register_metaworld_validators` adds the two env ids to :data:`hrlfd.data.demo.ENV_VALIDATORS` (lazily, like
 :mod:`hrlfd.data.ant_demos`). :func:`make_demo` is the CLI entry point (``hrlfd demo make door_open quality=Q``).
@@ -118,23 +119,38 @@ class NoisyExpert:
         return self.last
 
 
-def _episode(env, policy: NoisyExpert, horizon: int) -> tuple[np.ndarray, np.ndarray, bool]:
-    """One episode stopped at its first success: states (T+1, 39), actions (T, 4), success."""
+def _episode(
+    env, policy: NoisyExpert, horizon: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, bool]:
+    """One episode stopped at its first success: states (T+1, 39), actions (T, 4), env rewards (T,) float32,
+    return (summed as the rewards come) and success."""
     obs, _ = env.reset()
     policy.reset()
-    states, actions = [obs], []
-    success = False
+    states, actions, rewards = [obs], [], []
+    success, total = False, 0.0
     for _ in range(horizon):
         action = policy(obs)
-        obs, _, _, truncated, info = env.step(action)
+        obs, reward, _, truncated, info = env.step(action)
         states.append(obs)
         actions.append(action)
+        rewards.append(reward)
+        total += reward
         if info["success"][0]:
             success = True
             break
         if truncated:
             break
-    return np.stack(states), np.stack(actions), success
+    return np.stack(states), np.stack(actions), np.array(rewards, dtype=np.float32), total, success
+
+
+def _measure(env, policy: NoisyExpert, episodes: int, horizon: int) -> tuple[float, float | None]:
+    """The policy's success rate over ``episodes`` episodes and its mean steps to success (None if none)."""
+    done = []
+    for _ in range(episodes):
+        _, actions, _, _, success = _episode(env, policy, horizon)
+        if success:
+            done.append(len(actions))
+    return len(done) / episodes, float(np.mean(done)) if done else None
 
 
 def make_metaworld_demo(
@@ -159,7 +175,8 @@ def make_metaworld_demo(
         horizon: episode limit (Meta-World's 500).
 
     Metadata: task, quality, noise, delay, seed, k, measured ``success_rate`` and ``mean_success_steps`` (over the
-    ``eval_episodes``; None when none succeeded), ``success_speed`` (:func:`success_speed`), ``steps`` and source.
+    ``eval_episodes``; None when none succeeded), ``success_speed`` (:func:`success_speed`), ``steps``, the episode's
+    ``return`` and source. ``rewards`` holds r_t, Meta-World's reward for a_t at s_t (what the recipes' env returns).
     """
     if quality not in QUALITY_LEVELS:
         raise DemoError(f"quality must be one of {sorted(QUALITY_LEVELS)}, got {quality}")
@@ -173,16 +190,10 @@ def make_metaworld_demo(
         task, seed, max_episode_steps=horizon
     )._env  # the gymnasium chain: no TorchRL per step
     policy = NoisyExpert(task, noise, delay, np.random.default_rng(seed))
-    lengths = []
-    for _ in range(eval_episodes):
-        _, actions, success = _episode(env, policy, horizon)
-        lengths.append(len(actions) if success else None)
-    done = [n for n in lengths if n is not None]
-    rate = len(done) / eval_episodes
-    mean_steps = float(np.mean(done)) if done else None
+    rate, mean_steps = _measure(env, policy, eval_episodes, horizon)
     tries, success = 0, False
     while not success and tries < max_tries:
-        states, actions, success = _episode(env, policy, horizon)
+        states, actions, rewards, ret, success = _episode(env, policy, horizon)
         tries += 1
     if not success:
         raise DemoError(
@@ -195,6 +206,7 @@ def make_metaworld_demo(
         states=s[:-1].contiguous(),
         subgoals=hindsight_subgoals(s, k, goal_dim=3).float().contiguous(),
         actions=torch.from_numpy(actions).float().contiguous(),
+        rewards=torch.from_numpy(rewards),
         env_id=env_id,
         subgoal_kind="relative",
         metadata={
@@ -210,6 +222,7 @@ def make_metaworld_demo(
             "mean_success_steps": mean_steps,
             "success_speed": success_speed(rate, mean_steps),
             "steps": len(actions),
+            "return": float(ret),
             "episode": eval_episodes + tries - 1,
             "reached_goal": True,
         },
