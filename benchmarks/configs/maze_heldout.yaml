@@ -12,3 +12,6 @@ hrl0: [algo=hrl0, demo=null]
 hrl_rs: [algo=hrl_rs, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs]
 # the reading before the screen (nearest of all demo states in ψ-space, m = 10, on the actor's proposal)
 rbrs_prev: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=all, m=10, reach_distance=psi]
+# the LfD-HRL baseline (Brys et al. 2015 shaping at both levels), on HRL-0 and on HRAC
+lfd_hrl: [algo=lfd_hrl, demo=maze_q4]
+lfd_hrl_ac: [algo=lfd_hrl_ac, demo=maze_q4]
