@@ -73,3 +73,20 @@ def assert_one_line_error(code: int, err: str, message: str | None = None) -> st
     if message is not None:
         assert message in lines[0], err
     return lines[0]
+
+
+def maze_corridor_demo(**changes):
+    """A valid 4-step Maze demo along the bottom corridor, each step one cell nearer G; ``changes`` replace fields."""
+    from hrlfd.data.demo import Demonstration
+    from hrlfd.envs.maze import MAZE_ENV_ID
+
+    fields = dict(
+        states=torch.tensor([[11.0, 1.0], [10.0, 1.0], [10.0, 2.0], [10.0, 3.0]]),
+        subgoals=torch.tensor([[10.0, 3.0]] * 4),
+        actions=torch.tensor([0, 3, 3, 3]),
+        env_id=MAZE_ENV_ID,
+        subgoal_kind="absolute",
+        metadata={"source": "test", "quality": 1},
+    )
+    fields.update(changes)
+    return Demonstration(**fields)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import maze_corridor_demo
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -33,16 +34,7 @@ WALL_CELLS = wall_grid().nonzero().tolist()
 
 def small_demo(**changes) -> Demonstration:
     """A valid 4-step Maze demo along the bottom corridor."""
-    fields = dict(
-        states=torch.tensor([[11.0, 1.0], [10.0, 1.0], [10.0, 2.0], [10.0, 3.0]]),
-        subgoals=torch.tensor([[10.0, 3.0]] * 4),
-        actions=torch.tensor([0, 3, 3, 3]),
-        env_id=MAZE_ENV_ID,
-        subgoal_kind="absolute",
-        metadata={"source": "test", "quality": 1},
-    )
-    fields.update(changes)
-    return Demonstration(**fields)
+    return maze_corridor_demo(**changes)
 
 
 def raw_file(path: Path, **changes) -> Path:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import assert_one_line_error, run_cli
+from conftest import assert_one_line_error, maze_corridor_demo, run_cli
 
 from hrlfd.cli import main
 from hrlfd.data.demo import (
@@ -34,16 +34,7 @@ FILE_KEYS = {"format", "version", "env_id", "subgoal_kind", "states", "subgoals"
 
 def small_demo(**changes) -> Demonstration:
     """A valid 4-step Maze demo along the bottom corridor (each step one cell nearer G), with its rewards."""
-    fields = dict(
-        states=torch.tensor([[11.0, 1.0], [10.0, 1.0], [10.0, 2.0], [10.0, 3.0]]),
-        subgoals=torch.tensor([[10.0, 3.0]] * 4),
-        actions=torch.tensor([0, 3, 3, 3]),
-        env_id=MAZE_ENV_ID,
-        metadata={"source": "test"},
-        rewards=REWARDS.clone(),
-    )
-    fields.update(changes)
-    return Demonstration(**fields)
+    return maze_corridor_demo(**{"rewards": REWARDS.clone(), **changes})
 
 
 def one_line(err: pytest.ExceptionInfo, *fragments: str) -> str:
