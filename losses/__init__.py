@@ -4,12 +4,13 @@ The paper's terms each live in the module named after them: the adjacency hinge 
 reachability term in :mod:`.reachability`, the similarity shaping F^D in :mod:`.shaping`, the manager's TD3
 objective in :mod:`.manager`, and the controllers' objectives that add F^D to their rewards in :mod:`.controller`
 (A2C, discrete) and :mod:`.controller_td3` (TD3). The baselines each have theirs: LfD-HRL's manager shaping
-in :mod:`.lfd_hrl`.
+in :mod:`.lfd_hrl`, ForgER's importance-weighted TD and behaviour cloning on demo rows in :mod:`.forger`.
 """
 
 from hrlfd.losses.adjacency import AdjacencyLoss, adjacency_hinge, embedding_distance
 from hrlfd.losses.controller import ControllerA2CLoss
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
+from hrlfd.losses.forger import ForgERControllerA2CLoss, ForgERControllerTD3Loss, ForgERManagerLoss
 from hrlfd.losses.lfd_hrl import LfDHRLManagerLoss, manager_loss_choice, manager_potential
 from hrlfd.losses.manager import ManagerLoss
 from hrlfd.losses.reachability import ReachabilityTerm
@@ -20,6 +21,9 @@ __all__ = [
     "AdjacencyLoss",
     "ControllerA2CLoss",
     "ControllerTD3Loss",
+    "ForgERControllerA2CLoss",
+    "ForgERControllerTD3Loss",
+    "ForgERManagerLoss",
     "GoalTD3Loss",
     "LfDHRLManagerLoss",
     "ManagerLoss",

@@ -127,12 +127,13 @@ class ControllerTD3Loss(GoalTD3Loss):
         x = self.inputs(tensordict)
         a = tensordict.get(self.tensor_keys.action)
         q1, q2 = self.critics[0](*x, a), self.critics[1](*x, a)
-        loss = self.distance(q1, y) + self.distance(q2, y)
+        loss, extra = self.critic_loss(tensordict, q1, q2, y)
         return loss, {
             "pred_value": q1.detach().mean(),
             "target_value": y.mean(),
             "shaping_reward": shaped.mean(),
             "demo_potential": phi.mean(),
+            **extra,
         }
 
     def actor_objective(self, tensordict, x, a):

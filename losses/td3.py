@@ -49,6 +49,8 @@ class GoalTD3Loss(LossModule):
 
     default_keys = _AcceptedKeys
     out_keys = ["loss_actor", "loss_qvalue", "pred_value", "target_value"]
+    #: Where a prioritized batch holds its importance weights (None: uniform replay, unweighted loss).
+    weight_key: NestedKey | None = None
 
     def __init__(
         self,
@@ -117,8 +119,21 @@ class GoalTD3Loss(LossModule):
         x = self.inputs(tensordict)
         a = tensordict.get(self.tensor_keys.action)
         q1, q2 = self.critics[0](*x, a), self.critics[1](*x, a)
-        loss = self.distance(q1, y) + self.distance(q2, y)
-        return loss, {"pred_value": q1.detach().mean(), "target_value": y.mean()}
+        loss, meta = self.critic_loss(tensordict, q1, q2, y)
+        return loss, {"pred_value": q1.detach().mean(), "target_value": y.mean(), **meta}
+
+    def critic_loss(
+        self, tensordict: TensorDictBase, q1: torch.Tensor, q2: torch.Tensor, y: torch.Tensor
+    ) -> tuple[torch.Tensor, dict]:
+        """Σ_i ℓ(Q_i, y), averaged over the batch; with :attr:`weight_key` set (a prioritized replay's
+        importance weights w, e.g. ``"priority_weight"``) the w-weighted average, and the per-sample |Q₁ − y|
+        returned as ``td_error`` for the buffer's priorities."""
+        weight = None if self.weight_key is None else tensordict.get(self.weight_key, None)
+        if weight is None:
+            return self.distance(q1, y) + self.distance(q2, y), {}
+        per_sample = self.distance(q1, y, reduction="none") + self.distance(q2, y, reduction="none")
+        loss = (weight.reshape(per_sample.shape) * per_sample).mean()
+        return loss, {"td_error": (q1 - y).detach().abs().reshape(-1)}
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         x = self.inputs(tensordict)

@@ -50,6 +50,7 @@ from hrlfd.agents.continuous import (
     manager_update,
     n_updates,
 )
+from hrlfd.agents.forger import continuous_forger_replays
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.buffers import flat_batches, high_level_transitions, low_level_transitions, segment_end_miss
 from hrlfd.evaluate import evaluate
@@ -119,7 +120,8 @@ class HRLContinuousRecipe:
         self.agent: ContinuousAgent = make_agent(cfg, device)
         self.losses = make_losses(cfg, self.agent, demo, device)
         self.opts = make_optimizers(cfg, self.losses)
-        self.rbs = make_buffers(cfg, device)
+        self.replays = continuous_forger_replays(cfg, demo, device) if cfg.demo_replay else None
+        self.rbs = make_buffers(cfg, device, self.replays)
         if cfg.off_policy_correction:
             self.rbs["hl_buffer"].append_transform(correction_transform(cfg, self.losses))
         self.graph = AdjacencyGraph(cfg.k, task.goal_dim, capacity=cfg.adj_capacity)
@@ -137,10 +139,13 @@ class HRLContinuousRecipe:
         return recipe_modules(self.losses, self.agent)
 
     def state_dict(self, collector=None) -> dict:
-        """Everything a resume needs (:func:`hrlfd.run.state.run_state`)."""
-        return run_state(self, collector)
+        """Everything a resume needs (:func:`hrlfd.run.state.run_state`), ForgER's episode counts included."""
+        replays = self.replays or {}
+        return run_state(self, collector, forger={name: r.state_dict() for name, r in replays.items()})
 
     def load_checkpoint(self, state: dict) -> None:
+        for name, replay in (self.replays or {}).items():
+            replay.load_state_dict(state["forger"][name])
         load_run_state(self, state)
 
     def save_checkpoint(self, collector=None) -> None:
@@ -152,6 +157,8 @@ class HRLContinuousRecipe:
         saved, self.saved_collector = self.saved_collector, None
         try:
             if self.checkpointer.last_frames is None:
+                if self.replays is not None:
+                    self._imitate()
                 self.save_checkpoint()  # frame 0: a resume target from the start
             if self.phase == "main":
                 if self.frames < cfg.frames:
@@ -202,6 +209,9 @@ class HRLContinuousRecipe:
         if self.bar is not None:
             self.bar.update(batch.numel())
         self._store(batch)
+        if self.replays is not None and self.frames > cfg.learning_starts:  # ForgER's decaying demo share
+            for replay in self.replays.values():
+                replay.add_episodes(int(batch["next", "done"].sum()))
         with timeit("update"):
             self._updates(before)
         if adjacency_round_due(cfg, before, self.frames, self.graph.states_since_training):
@@ -216,18 +226,39 @@ class HRLContinuousRecipe:
         """The controller's and the manager's TD3 iterations owed for the frames since ``before`` (HRAC's rates)."""
         cfg, where = self.cfg, f"frame {self.frames}"
         for _ in range(n_updates(before, self.frames, cfg.learning_starts, cfg.ctrl_updates_per_frame)):
-            sample = self.rbs["ll_buffer"].sample()
-            self.means.add(
-                controller_td3_step(
-                    self.losses, self.opts, sample, cfg.ctrl_tau, f"{where} (controller update)"
-                )
-            )
+            self._controller_iteration(f"{where} (controller update)")
         if len(self.rbs["hl_buffer"]):
             for _ in range(n_updates(before, self.frames, cfg.learning_starts, cfg.man_updates_per_frame)):
-                sample = self.rbs["hl_buffer"].sample()
-                self.means.add(
-                    manager_update(self.losses, self.opts, sample, cfg, f"{where} (manager update)")
-                )
+                self._manager_iteration(f"{where} (manager update)")
+
+    def _controller_iteration(self, where: str, agent_share: float | None = None) -> None:
+        """One TD3 iteration of the controller on a fresh sample (ForgER: of both its buffers)."""
+        if self.replays is None:
+            sample = self.rbs["ll_buffer"].sample()
+        else:
+            sample = self.replays["ll"].sample(agent_share)
+        self.means.add(controller_td3_step(self.losses, self.opts, sample, self.cfg.ctrl_tau, where))
+        if self.replays is not None:
+            self.replays["ll"].update_priority(sample)
+            self.means.add({"demo_share_controller": float(sample["demo"].float().mean())})
+
+    def _manager_iteration(self, where: str, agent_share: float | None = None) -> None:
+        """One TD3 iteration of the manager on a fresh sample (ForgER: of both its buffers)."""
+        if self.replays is None:
+            sample = self.rbs["hl_buffer"].sample()
+        else:
+            sample = self.replays["hl"].sample(agent_share)
+        self.means.add(manager_update(self.losses, self.opts, sample, self.cfg, where))
+        if self.replays is not None:
+            self.replays["hl"].update_priority(sample)
+            self.means.add({"demo_share": float(sample["demo"].float().mean())})
+
+    def _imitate(self) -> None:
+        """ForgER's imitation phase: ``forger_pretrain_updates`` demo-only TD3 + BC iterations of both levels."""
+        for i in range(self.cfg.forger_pretrain_updates):
+            where = f"frame 0 (imitation update {i + 1})"
+            self._controller_iteration(where, agent_share=0.0)
+            self._manager_iteration(where, agent_share=0.0)
 
     def _store(self, batch: TensorDict) -> None:
         """A batch's states into the graph, its steps and segments into the buffers, its episode returns and

@@ -23,7 +23,15 @@ from torchrl import timeit
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 
-from hrlfd.agents.discrete import DiscreteAgent, DiscreteConfig, make_agent, make_losses, make_optimizers
+from hrlfd.agents.a2 import maze_schedule, maze_waypoints, subtask_attempts, with_adaptive_exploration
+from hrlfd.agents.discrete import (
+    DiscreteAgent,
+    DiscreteConfig,
+    make_agent,
+    make_losses,
+    make_optimizers,
+)
+from hrlfd.agents.forger import maze_forger_replay
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.buffers import flat_batches, high_level_transitions
 from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, adjacency_accuracy, free_cells
@@ -36,6 +44,7 @@ from hrlfd.training import (
     controller_a2c_step,
     make_collector,
     manager_td3_step,
+    optimizer_step,
     resumed_collector,
     train_adjacency,
 )
@@ -53,9 +62,17 @@ class Config(DiscreteConfig):
 
 
 def make_env(
-    cfg: DiscreteConfig, batch: int, seed: int, *, pretrain: bool = False, device="cpu"
+    cfg: DiscreteConfig,
+    batch: int,
+    seed: int,
+    *,
+    pretrain: bool = False,
+    device="cpu",
+    waypoints: torch.Tensor | None = None,
 ) -> TransformedEnv:
-    """Batched Maze + the two-level transforms (subgoal transition, intrinsic reward, segment aggregation)."""
+    """Batched Maze + the two-level transforms (subgoal transition, intrinsic reward, segment aggregation); with
+    ``algo=a2`` the waypoint schedule of ``waypoints`` (None: the goal from the first step, as at evaluation)
+    in place of the manager's transforms."""
     base = MazeEnv(
         (batch,),
         max_steps=cfg.max_steps,
@@ -64,6 +81,17 @@ def make_env(
         seed=seed,
         device=device,
     )
+    if cfg.waypoint_sequenced:
+        schedule = maze_schedule(cfg, waypoints)
+        return TransformedEnv(
+            base,
+            Compose(
+                schedule,
+                IntrinsicReward("reached", 2, relative=False),
+                RewardSum(in_keys=["reward"]),
+                StepCounter(),
+            ),
+        )
     return TransformedEnv(
         base,
         Compose(
@@ -93,10 +121,19 @@ class HRLDiscreteRecipe:
     def setup(self) -> None:
         cfg, device = self.cfg, self.device
         self.agent: DiscreteAgent = make_agent(cfg, device)
+        self.waypoints = None
+        if cfg.waypoint_sequenced:  # A²: no manager, the demo's waypoints sequence the controller's goal
+            self.waypoints = maze_waypoints(self.demo, cfg.k)
+            self.agent = with_adaptive_exploration(cfg, self.agent, len(self.waypoints))
         self.losses = make_losses(cfg, self.agent, self.demo, device)
         self.opts = make_optimizers(cfg, self.losses)
-        self.hl_rb = TensorDictReplayBuffer(
-            storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
+        self.replay = maze_forger_replay(cfg, self.demo, device) if cfg.demo_replay else None
+        self.hl_rb = (
+            TensorDictReplayBuffer(
+                storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
+            )
+            if self.replay is None
+            else self.replay.agent
         )
         self.correction = None
         if cfg.off_policy_correction:
@@ -116,7 +153,9 @@ class HRLDiscreteRecipe:
         self.wall_before, self.t0, self.bar, self.saved_collector = 0.0, _now(), None, None
 
     def buffers(self) -> dict[str, TensorDictReplayBuffer]:
-        return {"hl_buffer": self.hl_rb}
+        if self.replay is None:
+            return {"hl_buffer": self.hl_rb}
+        return {"hl_buffer": self.hl_rb, "demo_hl_buffer": self.replay.demo}
 
     def modules(self) -> dict[str, torch.nn.Module]:
         return recipe_modules(self.losses, self.agent)
@@ -131,6 +170,7 @@ class HRLDiscreteRecipe:
             episodes_since_eval=self.episodes_since_eval,
             visits=self.visits,
             correction=None if self.correction is None else self.correction.state_dict(),
+            forger=None if self.replay is None else self.replay.state_dict(),
         )
 
     def load_checkpoint(self, state: dict) -> None:
@@ -139,6 +179,8 @@ class HRLDiscreteRecipe:
         if self.correction is not None:
             self.correction.load_state_dict(state["correction"])
         self.visits = [(int(at), counts) for at, counts in state["visits"]]
+        if self.replay is not None:
+            self.replay.load_state_dict(state["forger"])
         load_run_state(self, state)
 
     def save_checkpoint(self, collector=None) -> None:
@@ -152,7 +194,7 @@ class HRLDiscreteRecipe:
             if self.checkpointer.last_frames is None:
                 self.save_checkpoint()  # frame 0: a resume target and a last good state from the start
             if self.phase == "pretrain":
-                pre_frames = min(cfg.adj_init_frames, cfg.frames)
+                pre_frames = 0 if cfg.waypoint_sequenced else min(cfg.adj_init_frames, cfg.frames)
                 if pre_frames > 0:
                     if saved is None:
                         agent.gate.set_mode("uniform")
@@ -160,6 +202,8 @@ class HRLDiscreteRecipe:
                     saved = None
                     run_phase(self, collector, self._pretrain_batch, sync_weights=False)
                     self._train_adjacency(cfg.adj_init_epochs)
+                if self.replay is not None:
+                    self._imitate()
                 self.phase, self.phase_start = "main", self.frames
                 agent.gate.set_mode("uniform" if cfg.warmup_transitions > 0 else "noisy")
                 self._boundary(None)  # between the phases nothing is in flight
@@ -197,7 +241,13 @@ class HRLDiscreteRecipe:
 
         def build(total: int, seed: int):
             env_fn = functools.partial(
-                make_env, cfg, cfg.num_envs, seed, pretrain=pretrain, device=self.device
+                make_env,
+                cfg,
+                cfg.num_envs,
+                seed,
+                pretrain=pretrain,
+                device=self.device,
+                waypoints=self.waypoints,
             )
             return make_collector(
                 env_fn,
@@ -221,20 +271,12 @@ class HRLDiscreteRecipe:
         batch = flat_batches(batch).to(self.device)
         self.frames += batch.numel()
         _advance(self.bar, batch.numel())
-        self.graph.add_batch(batch["next", "observation"], batch["collector", "traj_ids"])
-        hl = high_level_transitions(batch, timeout_terminal=cfg.man_timeout_terminal, start_step=True)
-        if hl.numel():
-            self.hl_rb.extend(hl)
         done = batch["next", "done"].squeeze(-1)
-        if done.any():
-            self.means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
-        if len(self.hl_rb) >= max(cfg.warmup_transitions, 1):
-            self.agent.gate.set_mode("noisy")
-            with timeit("update"):
-                self._updates(batch, hl.numel(), f"frame {self.frames}")
-        if cfg.adj_retrain_frames > 0 and self.graph.states_since_training >= cfg.adj_retrain_frames:
-            with timeit("adjacency"):
-                self._train_adjacency(cfg.adj_epochs)
+        if cfg.waypoint_sequenced:
+            self._train_reward(batch, done)
+            self._a2_batch(batch, f"frame {self.frames}")
+        else:
+            self._hierarchy_batch(batch, done)
         if cfg.eval_every_episodes > 0:
             self.episodes_since_eval += int(done.sum())
             if self.episodes_since_eval >= cfg.eval_every_episodes:
@@ -245,6 +287,39 @@ class HRLDiscreteRecipe:
             self._evaluate()
             while self.next_eval <= self.frames:
                 self.next_eval += cfg.eval_every
+
+    def _hierarchy_batch(self, batch: TensorDict, done: torch.Tensor) -> None:
+        """The two levels' share of a batch: the graph, the manager's segments, the updates once the warm-up is
+        over, ψ rounds."""
+        cfg = self.cfg
+        self.graph.add_batch(batch["next", "observation"], batch["collector", "traj_ids"])
+        hl = high_level_transitions(batch, timeout_terminal=cfg.man_timeout_terminal, start_step=True)
+        if hl.numel():
+            self.hl_rb.extend(hl)
+        self._train_reward(batch, done)
+        if len(self.hl_rb) >= max(cfg.warmup_transitions, 1):
+            self.agent.gate.set_mode("noisy")
+            if self.replay is not None:  # ForgER's demo share decays over the episodes of training
+                self.replay.add_episodes(int(done.sum()))
+                self.losses.controller.demo_weight = 1.0 - self.replay.agent_share
+            with timeit("update"):
+                self._updates(batch, hl.numel(), f"frame {self.frames}")
+        if cfg.adj_retrain_frames > 0 and self.graph.states_since_training >= cfg.adj_retrain_frames:
+            with timeit("adjacency"):
+                self._train_adjacency(cfg.adj_epochs)
+
+    def _train_reward(self, batch: TensorDict, done: torch.Tensor) -> None:
+        if done.any():
+            self.means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
+
+    def _a2_batch(self, batch: TensorDict, where: str) -> None:
+        """A²: the controller's A2C updates on the sequenced batch, then each subtask's success rate."""
+        with timeit("update"):
+            self._updates(batch, 0, where)
+        index, reached = subtask_attempts(batch)
+        explore = self.agent.policy[-1]
+        explore.update(index, reached)
+        self.means.add({"subtask_success": float(explore.success.mean())})
 
     def _updates(self, batch: TensorDict, n_segments: int, where: str) -> None:
         """A2C on the controller, then the manager's iterations for the segments that batch closed; with
@@ -262,22 +337,40 @@ class HRLDiscreteRecipe:
                 )
             if self.correction is not None:
                 self.correction.controller_updated(cfg.ctrl_updates_per_batch)
-            for _ in range(round(n * cfg.man_updates_per_transition)):
+            for _ in range(0 if cfg.waypoint_sequenced else round(n * cfg.man_updates_per_transition)):
                 self._manager_iteration(where)
 
-    def _manager_iteration(self, where: str) -> None:
-        """One TD3 iteration of the manager on a fresh sample, with the actor schedule of the config."""
+    def _manager_iteration(self, where: str, agent_share: float | None = None) -> None:
+        """One TD3 iteration of the manager on a fresh sample (ForgER: of both buffers, the agent's at
+        ``agent_share`` or the scheduled share), with the actor schedule of the config."""
         cfg = self.cfg
         self.n_man_updates += 1
-        sample = self.hl_rb.sample()
-        if self.correction is not None:
-            self.means.add({"correction_kept_stored": sample["subgoal_kept"].float().mean().item()})
+        sample = self.hl_rb.sample() if self.replay is None else self.replay.sample(agent_share)
+        kept = sample.get("subgoal_kept", None)
+        if kept is not None:
+            self.means.add({"correction_kept_stored": kept.float().mean().item()})
         if cfg.man_actor_schedule == "hrac":  # HRAC: −Q on iterations 0, d, 2d, …; the hinges on all
             q_weight = 1.0 if (self.n_man_updates - 1) % cfg.man_actor_delay == 0 else 0.0
         else:
             q_weight = 1.0 if self.n_man_updates % cfg.man_actor_delay == 0 else None
         where = f"{where} (manager update {self.n_man_updates})"
         self.means.add(manager_td3_step(self.losses, self.opts, sample, q_weight, cfg.man_tau, where))
+        if self.replay is not None:
+            self.replay.update_priority(sample)
+            self.means.add({"demo_share": float(sample["demo"].float().mean())})
+
+    def _imitate(self) -> None:
+        """ForgER's imitation phase: ``forger_pretrain_updates`` demo-only iterations of both levels (the
+        controller's cross-entropy on the demo, the manager's TD3 + BC on demo segments)."""
+        ctrl = self.losses.controller
+        for i in range(self.cfg.forger_pretrain_updates):
+            where = f"frame {self.frames} (imitation update {i + 1})"
+            loss = ctrl.imitation_loss()
+            check_loss("loss_controller_bc", loss.item(), where)
+            optimizer_step(self.opts["controller"], loss, ctrl.parameters(), "controller imitation", where)
+            if self.correction is not None:
+                self.correction.controller_updated(1)
+            self._manager_iteration(where, agent_share=0.0)
 
     def _train_adjacency(self, epochs: int) -> None:
         cfg = self.cfg
@@ -330,6 +423,16 @@ def load_task_demo(path) -> object:
     from hrlfd.data.demo import load_demo
 
     return load_demo(path, env_id=MAZE_ENV_ID)
+
+
+def make_run_agent(cfg: DiscreteConfig, policy_state: dict, device: torch.device) -> DiscreteAgent:
+    """The agent a run's saved policy fits: :func:`make_agent`, with A²'s exploration over as many subtasks as
+    the run had (``algo=a2``)."""
+    agent = make_agent(cfg, device)
+    if not cfg.waypoint_sequenced:
+        return agent
+    (n,) = next(v.shape for k, v in policy_state.items() if k.endswith("success"))
+    return with_adaptive_exploration(cfg, agent, n)
 
 
 def make_eval_env(cfg: DiscreteConfig, episodes: int, seed: int | None):

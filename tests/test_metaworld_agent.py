@@ -265,6 +265,39 @@ def test_drawer_open_resume_equals_uninterrupted(tmp_path, monkeypatch, demos):
     assert rows(other) != rows(reference)
 
 
+def test_drawer_open_forger_mixes_the_demo_into_both_levels_and_resumes_exactly(tmp_path, monkeypatch, demos):
+    """ForgER on a continuous task: the imitation phase, batches of both buffers at both levels whose demo share
+    falls over 4 episodes (25 steps each) past learning_starts, BC on the demo rows; stopped at frame 90."""
+    extra = ["algo=forger", f"demo={demos['drawer_open']}", "rollout_len=15", "forger_pretrain_updates=5"]
+    extra.append("forger_decay_episodes=4")
+
+    def cfg(run_dir):
+        return build_config("drawer_open", [*TINY, f"run_dir={run_dir}", *extra])
+
+    reference = continuous.train(cfg(tmp_path / "ref"))
+    got = rows(reference)
+    for level in ("demo_share", "demo_share_controller"):
+        shares = [float(r[level]) for r in got]
+        assert shares[0] > shares[-1] >= 0, (level, shares)
+    assert float(got[0]["loss_controller_bc"]) > 0 and float(got[0]["loss_manager_bc"]) > 0
+    run_dir = tmp_path / "run"
+    original = continuous.HRLContinuousRecipe._boundary
+
+    def stop_at_90(self, collector):
+        if self.frames == 90 and stop_of(self).requested is None:
+            stop_of(self).requested = "SIGTERM"
+        return original(self, collector)
+
+    with monkeypatch.context() as m:
+        m.setattr(continuous.HRLContinuousRecipe, "_boundary", stop_at_90)
+        with pytest.raises(KeyboardInterrupt, match="at frame 90"):
+            continuous.train(cfg(run_dir))
+    saved = load_config(run_dir)
+    saved["run_dir"] = str(run_dir)
+    assert continuous.train(build_config("drawer_open", saved), resume=True) == run_dir
+    assert rows(run_dir) == rows(reference)
+
+
 # ---------------------------------------------------------------------------------------------- videos
 VIDEO_RUN = [
     "train",

@@ -15,3 +15,7 @@ rbrs_prev: [algo=rbrs, demo=maze_q4, reach_form=actor, reach_demo=all, m=10, rea
 # the LfD-HRL baseline (Brys et al. 2015 shaping at both levels), on HRL-0 and on HRAC
 lfd_hrl: [algo=lfd_hrl, demo=maze_q4]
 lfd_hrl_ac: [algo=lfd_hrl_ac, demo=maze_q4]
+# the ForgER baseline (Skrynnik et al. 2021) on HRL-0, its keys at their defaults
+forger: [algo=forger, demo=maze_q4, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
+# the A² baseline (Yang et al. 2022): flat, sequenced by the demo's waypoints in 75 % of the episodes
+a2: [algo=a2, demo=maze_q4, a2_demo_fraction=0.75, a2_eps=0.2, a2_tau=0.3]

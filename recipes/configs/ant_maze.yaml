@@ -1,7 +1,7 @@
 # HIRO's Ant Maze (U-shaped, 24×24; HRAC's table 1.10), with HRLfD-RbRS:
 # every key of `hrlfd train ant_maze`, literal values. Each key's doc and allowed range:
 # `hrlfd config ant_maze`. `algo` fills eta_adjacency, eta_reachability, shaping and manager_shaping
-# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac).
+# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger).
 
 # run
 recipe: ant_maze
@@ -99,3 +99,13 @@ subgoal_input_norm: false
 ctrl_critic_layer_norm: false
 video: false
 video_camera: track
+
+# ForgER's demo replay (algo=forger): imitation phase, decaying demo share, prioritized buffers, BC weight
+forger_pretrain_updates: 1000
+forger_decay_episodes: 50
+forger_min_demo_share: 0.0
+forger_bc: 1.0
+forger_alpha: 0.6
+forger_beta: 0.4
+forger_demo_eps: 1.0
+forger_agent_eps: 0.001

@@ -1,7 +1,7 @@
 # Meta-World drawer-open (MT1, v3), the paper's protocol (500 episodes of 25 steps), with HRLfD-RbRS:
 # every key of `hrlfd train drawer_open protocol=paper`, literal values. Each key's doc and allowed range:
 # `hrlfd config drawer_open`. `algo` fills eta_adjacency, eta_reachability, shaping and manager_shaping
-# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac).
+# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger).
 # m, subgoal_scale and the manager's three noises are null: derived from k and the hand's workspace
 # (`hrlfd config drawer_open` shows them resolved; why: docs/results/continuous_design_notes.md).
 
@@ -101,3 +101,13 @@ subgoal_input_norm: true
 ctrl_critic_layer_norm: true
 video: false
 video_camera: corner
+
+# ForgER's demo replay (algo=forger): imitation phase, decaying demo share, prioritized buffers, BC weight
+forger_pretrain_updates: 1000
+forger_decay_episodes: 50
+forger_min_demo_share: 0.0
+forger_bc: 1.0
+forger_alpha: 0.6
+forger_beta: 0.4
+forger_demo_eps: 1.0
+forger_agent_eps: 0.001

@@ -1,6 +1,6 @@
 # The grid Maze (HRAC's discrete task) with HRLfD-RbRS: every key of `hrlfd train maze`, literal values.
 # Each key's doc and allowed range: `hrlfd config maze`. `algo` fills eta_adjacency, eta_reachability,
-# shaping and manager_shaping where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac).
+# shaping and manager_shaping where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2).
 
 # run
 recipe: maze
@@ -84,3 +84,19 @@ adj_init_epochs: 50
 scaled_inputs: false
 ctrl_goal_offset: false
 eval_every_episodes: 0
+
+# ForgER's demo replay (algo=forger): imitation phase, decaying demo share, prioritized buffers, BC weight
+forger_pretrain_updates: 1000
+forger_decay_episodes: 50
+forger_min_demo_share: 0.0
+forger_bc: 1.0
+forger_alpha: 0.6
+forger_beta: 0.4
+forger_demo_eps: 1.0
+forger_agent_eps: 0.001
+
+# A²'s abstract demonstration (algo=a2): the share of sequenced episodes, success-driven exploration
+a2_demo_fraction: 0.75
+a2_eps: 0.2
+a2_sigma: 0.05
+a2_tau: 0.3

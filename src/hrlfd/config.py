@@ -16,6 +16,8 @@ T = TypeVar("T")
 
 #: Variant presets (paper §5.3): η₂ adjacency, η₁ reachability, λ the controller's shaping, λ_h the manager's
 #: (LfD-HRL, a baseline: Brys et al. 2015 at both levels, :mod:`hrlfd.losses.lfd_hrl`). Explicit keys override them.
+#: ``forger`` (ForgER, Skrynnik et al. 2021) is HRL-0 plus the demo replay of the ``forger_*`` keys; ``a2`` (A²,
+#: Yang et al. 2022) the flat controller sequenced by the demo's waypoints (``a2_*`` keys).
 ALGO_PRESETS: dict[str, dict[str, float]] = {
     "hrl0": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
     "hrac": {"eta_adjacency": 20.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
@@ -23,7 +25,15 @@ ALGO_PRESETS: dict[str, dict[str, float]] = {
     "rbrs": {"eta_adjacency": 20.0, "eta_reachability": 20.0, "shaping": 1.0, "manager_shaping": 0.0},
     "lfd_hrl": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 1.0, "manager_shaping": 1.0},
     "lfd_hrl_ac": {"eta_adjacency": 20.0, "eta_reachability": 0.0, "shaping": 1.0, "manager_shaping": 1.0},
+    "forger": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
+    "a2": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
 }
+
+#: The presets whose demonstration enters through replay (ForgER, :mod:`hrlfd.data.forger`), not a loss term.
+DEMO_REPLAY_ALGOS = ("forger",)
+#: The presets without a learnt manager: the demo's waypoints sequence a flat goal-conditioned policy (A²,
+#: :mod:`hrlfd.transforms.waypoints`).
+WAYPOINT_ALGOS = ("a2",)
 
 
 def parse_config(
@@ -238,8 +248,20 @@ class HierarchyConfig:
 
     @property
     def uses_demo(self) -> bool:
-        """True when a demonstration term is on (η₁, λ or λ_h > 0); HRL-0 and HRAC ignore any demo."""
-        return bool(self.eta_reachability) or bool(self.shaping) or bool(self.manager_shaping)
+        """True when a demonstration term is on (η₁, λ or λ_h > 0), the demo is replayed (ForgER) or sequences
+        the policy (A²); HRL-0 and HRAC ignore any demo."""
+        terms = bool(self.eta_reachability) or bool(self.shaping) or bool(self.manager_shaping)
+        return terms or self.demo_replay or self.waypoint_sequenced
+
+    @property
+    def waypoint_sequenced(self) -> bool:
+        """True when the demo's waypoints sequence a flat policy and no manager is learnt (``algo=a2``)."""
+        return getattr(self, "algo", None) in WAYPOINT_ALGOS
+
+    @property
+    def demo_replay(self) -> bool:
+        """True when the demo's transitions are replayed (``algo=forger``)."""
+        return getattr(self, "algo", None) in DEMO_REPLAY_ALGOS
 
 
 @dataclasses.dataclass
@@ -253,6 +275,47 @@ class AdjacencyConfig:
     adj_margin_pos: float = knob(_, "contrastive margin of adjacent pairs", "non_negative")
     adj_margin_neg: float = knob(
         _, "contrastive margin of non-adjacent pairs (≥ adj_margin_pos)", "non_negative"
+    )
+
+
+@dataclasses.dataclass
+class ForgERConfig:
+    """ForgER's demo replay (``algo=forger``; :mod:`hrlfd.data.forger`, :mod:`hrlfd.losses.forger`)."""
+
+    forger_pretrain_updates: int = knob(
+        _,
+        "imitation phase: demo-only iterations of both levels before training (ForgER: 100k)",
+        "non_negative",
+    )
+    forger_decay_episodes: int = knob(
+        _, "E: training episodes over which the agent's batch share grows to 1 (ForgER: 50)", "non_negative"
+    )
+    forger_min_demo_share: float = knob(
+        _,
+        "p_min: the demo's batch share never falls below it (ForgER: 0, the demo is then forgotten)",
+        "unit_interval",
+    )
+    forger_bc: float = knob(_, "λ_BC, the behaviour-cloning weight on demo rows (ours)", "non_negative")
+    forger_alpha: float = knob(_, "prioritized replay's α (ForgER: 0.6)", "non_negative")
+    forger_beta: float = knob(_, "prioritized replay's β (ForgER: 0.4)", "non_negative")
+    forger_demo_eps: float = knob(_, "priority ε of demo rows (ForgER: 1.0)", "positive")
+    forger_agent_eps: float = knob(_, "priority ε of the agent's rows (ForgER: 0.001)", "positive")
+
+
+@dataclasses.dataclass
+class A2Config:
+    """A²'s abstract demonstration and adaptive exploration (``algo=a2``; :mod:`hrlfd.transforms.waypoints`,
+    :mod:`hrlfd.modules.exploration`)."""
+
+    a2_demo_fraction: float = knob(
+        _, "η: the share of episodes sequenced by the demo's waypoints (A²: 12 of every 16)", "unit_interval"
+    )
+    a2_eps: float = knob(_, "ε_max: uniform actions at rate ε_max(1 − sr_j) (A²: 0.2)", "unit_interval")
+    a2_sigma: float = knob(
+        _, "σ_max: Gaussian noise σ_max(1 − sr_j) of the action range (A²: 0.05)", "non_negative"
+    )
+    a2_tau: float = knob(
+        _, "τ: the success rates' step towards each batch's share (A²: 0.3)", "unit_interval"
     )
 
 

@@ -84,8 +84,13 @@ def load_run_agent(recipe, run_dir, device="cpu"):
     require_saved_keys(recipe.Config, state["config"], run_dir)
     fields = {f.name for f in dataclasses.fields(recipe.Config)}
     cfg = recipe.Config(**{k: v for k, v in state["config"].items() if k in fields})
-    agent = recipe.make_agent(cfg, torch.device(device))
-    agent.policy.load_state_dict(state["modules"]["policy"])
+    policy_state = state["modules"]["policy"]
+    make_run_agent = getattr(recipe, "make_run_agent", None)  # a family whose policy depends on the run
+    if make_run_agent is None:
+        agent = recipe.make_agent(cfg, torch.device(device))
+    else:
+        agent = make_run_agent(cfg, policy_state, torch.device(device))
+    agent.policy.load_state_dict(policy_state)
     agent.psi.load_state_dict(state["modules"]["adjacency_network"])
     return cfg, agent
 

@@ -112,6 +112,8 @@ def manager_td3_step(losses, opts, batch, q_weight: float | None, tau: float, wh
     target networks' Polyak step; returns the logged terms (each checked finite)."""
     man = losses.manager
     q_loss, q_meta = man.value_loss(batch)
+    if "td_error" in q_meta:  # a prioritized batch: |δ| for its buffer (ForgER)
+        batch.set("td_error", q_meta.pop("td_error"))
     out = {"loss_manager_critic": check_loss("loss_manager_critic", q_loss.item(), where)}
     for name in ("reachability_hinge", "manager_shaping_reward"):  # terms of the critic's target, when on
         if name in q_meta:
@@ -125,6 +127,8 @@ def manager_td3_step(losses, opts, batch, q_weight: float | None, tau: float, wh
         values = torch.stack([a_loss.detach(), meta["adjacency_hinge"], meta["reachability_hinge"]]).tolist()
         for name, v in zip(("loss_manager_actor", "adjacency_hinge", "reachability_hinge"), values):
             out.setdefault(name, check_loss(name, v, where))
+        if "loss_bc" in meta:
+            out["loss_manager_bc"] = check_loss("loss_manager_bc", meta["loss_bc"].item(), where)
         opts["man_actor"].zero_grad(set_to_none=True)
         a_loss.backward()
         check_grads("loss_manager_actor", man.actor_parameters(), where)
@@ -140,22 +144,26 @@ def controller_a2c_step(losses, opts, batch, where: str) -> dict[str, float]:
     """One A2C step of the discrete controller; returns the logged terms (each checked finite)."""
     out = losses.controller(batch)
     loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
-    values = dict(zip(_A2C_TERMS, torch.stack([out[k].detach() for k in _A2C_TERMS]).tolist()))
-    for name in _A2C_TERMS:
+    terms = _A2C_TERMS + (("loss_bc",) if "loss_bc" in out.keys() else ())
+    values = dict(zip(terms, torch.stack([out[k].detach() for k in terms]).tolist()))
+    for name in terms:
         check_loss(name, values[name], where)
-    opts["controller"].zero_grad(set_to_none=True)
-    loss.backward()
-    check_grads("controller loss", losses.controller.parameters(), where)
-    opts["controller"].step()
-    return {
+    if "loss_bc" in values:  # ForgER's imitation term on the demo rows
+        loss = loss + out["loss_bc"]
+    optimizer_step(opts["controller"], loss, losses.controller.parameters(), "controller loss", where)
+    logged = {
         "loss_controller": values["loss_objective"] + values["loss_critic"] + values["loss_entropy"],
         "shaping_reward": values["shaping_reward"],
         "demo_potential": values["demo_potential"],
         "entropy": values["entropy"],
     }
+    if "loss_bc" in values:
+        logged["loss_controller_bc"] = values["loss_bc"]
+    return logged
 
 
-def _step(opt: torch.optim.Optimizer, loss: torch.Tensor, params, name: str, where: str) -> None:
+def optimizer_step(opt: torch.optim.Optimizer, loss: torch.Tensor, params, name: str, where: str) -> None:
+    """Backward ``loss``, check its gradients finite (:func:`hrlfd.numerics.check_grads`), step ``opt``."""
     opt.zero_grad(set_to_none=True)
     loss.backward()
     check_grads(name, params, where)
@@ -176,11 +184,16 @@ def controller_td3_step(losses, opts, batch, tau: float, where: str) -> dict[str
     returns the logged terms (each checked finite)."""
     ctrl = losses.controller
     q_loss, meta = ctrl.value_loss(batch)
-    _step(opts["ctrl_critic"], q_loss, ctrl.critic_parameters(), "loss_controller_critic", where)
-    a_loss, _ = ctrl.actor_loss(batch)
-    _step(opts["ctrl_actor"], a_loss, ctrl.actor_parameters(), "loss_controller_actor", where)
+    if "td_error" in meta:  # a prioritized batch: |δ| for its buffer (ForgER)
+        batch.set("td_error", meta.pop("td_error"))
+    optimizer_step(opts["ctrl_critic"], q_loss, ctrl.critic_parameters(), "loss_controller_critic", where)
+    a_loss, a_meta = ctrl.actor_loss(batch)
+    optimizer_step(opts["ctrl_actor"], a_loss, ctrl.actor_parameters(), "loss_controller_actor", where)
     ctrl.update_targets(tau)
     values = torch.stack(
         [q_loss.detach(), a_loss.detach(), meta["shaping_reward"], meta["demo_potential"], meta["pred_value"]]
     )
-    return {n: check_loss(n, v, where) for n, v in zip(_TD3_TERMS, values.tolist())}
+    out = {n: check_loss(n, v, where) for n, v in zip(_TD3_TERMS, values.tolist())}
+    if "loss_bc" in a_meta:
+        out["loss_controller_bc"] = check_loss("loss_controller_bc", a_meta["loss_bc"].item(), where)
+    return out

@@ -25,6 +25,7 @@ from torchrl.modules import AdditiveGaussianModule
 
 from hrlfd.config import (
     AdjacencyConfig,
+    ForgERConfig,
     HierarchyConfig,
     ManagerConfig,
     RunConfig,
@@ -32,8 +33,10 @@ from hrlfd.config import (
     require,
     validate_common,
 )
+from hrlfd.data.forger import check_forger_demo
 from hrlfd.losses.adjacency import AdjacencyLoss
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
+from hrlfd.losses.forger import ForgERControllerTD3Loss, ForgERManagerLoss
 from hrlfd.losses.lfd_hrl import manager_loss_choice
 from hrlfd.losses.manager import ManagerLoss
 from hrlfd.modules.correction import SubgoalCorrection, off_policy_subgoal_correction
@@ -50,7 +53,7 @@ _ = "???"
 
 
 @dataclass
-class ContinuousConfig(ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
+class ContinuousConfig(ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
     """The continuous agent's keys: the shared sections (:mod:`hrlfd.config`) and the family's own. Keys a task's
     file leaves null are derived by its task (:meth:`hrlfd.tasks.Task.resolve`); ``algo`` fills η₂, η₁, λ."""
 
@@ -130,6 +133,7 @@ class ContinuousConfig(ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfi
         )
         self.task.resolve(self)
         validate_common(self, LOGGERS, DEVICES)
+        require(not self.waypoint_sequenced, f"algo={self.algo} is built for the maze recipe only")
         if self.video:
             from hrlfd.video import check_rendering
 
@@ -221,6 +225,10 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
     loss; ``time_limit_terminal`` makes both TD targets stop at a time-out."""
     task, s = cfg.task, agent.subgoal_scale
     man_cls, lfd = manager_loss_choice(demo, cfg.manager_shaping, cfg.k, cfg.sim_sigma_s, cfg.sim_sigma_g)
+    ctrl_cls, forger = ControllerTD3Loss, {}
+    if cfg.demo_replay:  # ForgER: importance-weighted TD and BC on the demo rows, at both levels
+        check_forger_demo(demo)
+        man_cls, ctrl_cls, forger = ForgERManagerLoss, ForgERControllerTD3Loss, {"bc": cfg.forger_bc}
     man = man_cls(
         agent.manager.module,
         agent.man_critics,
@@ -240,6 +248,7 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
         noise_clip=cfg.man_noise_clip,
         loss_function="smooth_l1",
         **lfd,
+        **forger,
     )
     potential = None
     if demo is not None and cfg.shaping > 0:
@@ -253,7 +262,7 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
             subgoal_weight=cfg.sim_subgoal_weight,
         )
     a_max = torch.full((task.action_dim,), float(task.action_limit))
-    ctrl = ControllerTD3Loss(
+    ctrl = ctrl_cls(
         agent.ctrl_actor,
         agent.ctrl_critics,
         potential=potential,
@@ -266,6 +275,7 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
         policy_noise=cfg.ctrl_policy_noise,
         noise_clip=cfg.ctrl_noise_clip,
         loss_function="smooth_l1",
+        **forger,
     )
     if cfg.time_limit_terminal:
         man.set_keys(terminated="done")
@@ -288,8 +298,17 @@ def make_optimizers(cfg: ContinuousConfig, losses: ContinuousLosses) -> dict[str
     }
 
 
-def make_buffers(cfg: ContinuousConfig, device: torch.device) -> dict[str, TensorDictReplayBuffer]:
-    """Low-level (every step) and high-level (every segment) buffers, uniform sampling with replacement."""
+def make_buffers(cfg: ContinuousConfig, device: torch.device, replays: dict | None = None) -> dict:
+    """Low-level (every step) and high-level (every segment) buffers, uniform sampling with replacement; with
+    ForgER's ``replays`` (:func:`hrlfd.agents.forger.continuous_forger_replays`) their prioritized agent buffers
+    and the demo buffers beside them."""
+    if replays is not None:
+        return {
+            "ll_buffer": replays["ll"].agent,
+            "hl_buffer": replays["hl"].agent,
+            "demo_ll_buffer": replays["ll"].demo,
+            "demo_hl_buffer": replays["hl"].demo,
+        }
     return {
         "ll_buffer": TensorDictReplayBuffer(
             storage=LazyTensorStorage(cfg.ctrl_buffer, device=device), batch_size=cfg.ctrl_batch

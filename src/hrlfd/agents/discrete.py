@@ -17,7 +17,9 @@ from torchrl.data import Bounded
 from torchrl.modules import ProbabilisticActor, ValueOperator
 
 from hrlfd.config import (
+    A2Config,
     AdjacencyConfig,
+    ForgERConfig,
     HierarchyConfig,
     ManagerConfig,
     RunConfig,
@@ -26,8 +28,10 @@ from hrlfd.config import (
     validate_common,
 )
 from hrlfd.data.demo import maze_reach_points
+from hrlfd.data.forger import check_forger_demo
 from hrlfd.envs.maze import MAZE_SHAPE, cell_distance_table, wall_grid
 from hrlfd.losses import AdjacencyLoss, ControllerA2CLoss, ManagerLoss, ReachabilityTerm
+from hrlfd.losses.forger import ForgERControllerA2CLoss, ForgERManagerLoss
 from hrlfd.losses.lfd_hrl import manager_loss_choice
 from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
@@ -40,7 +44,7 @@ _ = "???"
 
 
 @dataclass
-class DiscreteConfig(ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
+class DiscreteConfig(A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
     """The Maze agent's keys: the shared sections (:mod:`hrlfd.config`) and the discrete family's own."""
 
     ctrl_layout: str = knob(
@@ -203,7 +207,20 @@ def make_reachability(cfg, demo) -> ReachabilityTerm | None:
 
 
 def make_losses(cfg, agent: DiscreteAgent, demo, device) -> DiscreteLosses:
+    """The manager's TD3 with its terms (ForgER's on demo replay), the A2C controller with the similarity shaping
+    (ForgER's imitation term on demo replay), ψ's contrastive loss."""
     man_cls, lfd = manager_loss_choice(demo, cfg.manager_shaping, cfg.k, cfg.sim_sigma_s, cfg.sim_sigma_g)
+    ctrl_cls, forger_ctrl = ControllerA2CLoss, {}
+    if cfg.demo_replay:
+        check_forger_demo(demo)
+        man_cls, lfd = ForgERManagerLoss, {**lfd, "bc": cfg.forger_bc}
+        ctrl_cls = ForgERControllerA2CLoss
+        forger_ctrl = {
+            "demo_states": demo.states[:, :2],
+            "demo_subgoals": demo.absolute_subgoals(),
+            "demo_actions": demo.actions,
+            "bc": cfg.forger_bc,
+        }
     man = man_cls(
         agent.manager.module,
         agent.man_critics,
@@ -233,7 +250,7 @@ def make_losses(cfg, agent: DiscreteAgent, demo, device) -> DiscreteLosses:
             sigma_g=cfg.sim_sigma_g,
             subgoal_weight=cfg.sim_subgoal_weight,
         ).to(device)
-    ctrl = ControllerA2CLoss(
+    ctrl = ctrl_cls(
         agent.controller,
         agent.ctrl_critic,
         gamma=cfg.ctrl_gamma,
@@ -243,7 +260,8 @@ def make_losses(cfg, agent: DiscreteAgent, demo, device) -> DiscreteLosses:
         gae_lambda=cfg.ctrl_gae_lambda,
         nstep=cfg.ctrl_nstep,
         lookahead_correction=cfg.ctrl_lookahead_correction,
-    )
+        **forger_ctrl,
+    ).to(device)
     adj = AdjacencyLoss(agent.psi, margin_pos=cfg.adj_margin_pos, margin_neg=cfg.adj_margin_neg)
     return DiscreteLosses(manager=man, controller=ctrl, adjacency=adj)
 
