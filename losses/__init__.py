@@ -4,7 +4,8 @@ The paper's terms each live in the module named after them: the adjacency hinge 
 reachability term in :mod:`.reachability`, the similarity shaping F^D in :mod:`.shaping`, the manager's TD3
 objective in :mod:`.manager`, and the controllers' objectives that add F^D to their rewards in :mod:`.controller`
 (A2C, discrete) and :mod:`.controller_td3` (TD3). The baselines each have theirs: LfD-HRL's manager shaping
-in :mod:`.lfd_hrl`, ForgER's importance-weighted TD and behaviour cloning on demo rows in :mod:`.forger`.
+in :mod:`.lfd_hrl`, ForgER's importance-weighted TD and behaviour cloning on demo rows in :mod:`.forger`,
+UOF's intra-option targets in :mod:`.uof`.
 """
 
 from hrlfd.losses.adjacency import AdjacencyLoss, adjacency_hinge, embedding_distance
@@ -16,6 +17,7 @@ from hrlfd.losses.manager import ManagerLoss
 from hrlfd.losses.reachability import ReachabilityTerm
 from hrlfd.losses.shaping import check_shaping, similarity_shaping
 from hrlfd.losses.td3 import GoalTD3Loss
+from hrlfd.losses.uof import UOFOptionLoss, option_epsilon
 
 __all__ = [
     "AdjacencyLoss",
@@ -28,10 +30,12 @@ __all__ = [
     "LfDHRLManagerLoss",
     "ManagerLoss",
     "ReachabilityTerm",
+    "UOFOptionLoss",
     "adjacency_hinge",
     "check_shaping",
     "embedding_distance",
     "manager_loss_choice",
     "manager_potential",
+    "option_epsilon",
     "similarity_shaping",
 ]

@@ -229,7 +229,7 @@ class HRLContinuousRecipe:
             self._controller_iteration(f"{where} (controller update)")
         if len(self.rbs["hl_buffer"]):
             for _ in range(n_updates(before, self.frames, cfg.learning_starts, cfg.man_updates_per_frame)):
-                self._manager_iteration(f"{where} (manager update)")
+                self.manager_iteration(f"{where} (manager update)")
 
     def _controller_iteration(self, where: str, agent_share: float | None = None) -> None:
         """One TD3 iteration of the controller on a fresh sample (ForgER: of both its buffers)."""
@@ -242,7 +242,7 @@ class HRLContinuousRecipe:
             self.replays["ll"].update_priority(sample)
             self.means.add({"demo_share_controller": float(sample["demo"].float().mean())})
 
-    def _manager_iteration(self, where: str, agent_share: float | None = None) -> None:
+    def manager_iteration(self, where: str, agent_share: float | None = None) -> None:
         """One TD3 iteration of the manager on a fresh sample (ForgER: of both its buffers)."""
         if self.replays is None:
             sample = self.rbs["hl_buffer"].sample()
@@ -258,7 +258,7 @@ class HRLContinuousRecipe:
         for i in range(self.cfg.forger_pretrain_updates):
             where = f"frame 0 (imitation update {i + 1})"
             self._controller_iteration(where, agent_share=0.0)
-            self._manager_iteration(where, agent_share=0.0)
+            self.manager_iteration(where, agent_share=0.0)
 
     def _store(self, batch: TensorDict) -> None:
         """A batch's states into the graph, its steps and segments into the buffers, its episode returns and

@@ -15,28 +15,29 @@ from __future__ import annotations
 import dataclasses
 import functools
 from pathlib import Path
+from time import perf_counter as _now
 from typing import ClassVar
 
 import torch
 from tensordict import TensorDict
 from torchrl import timeit
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 
-from hrlfd.agents.a2 import maze_schedule, maze_waypoints, subtask_attempts, with_adaptive_exploration
 from hrlfd.agents.discrete import (
     DiscreteAgent,
     DiscreteConfig,
     make_agent,
     make_losses,
+    make_manager_buffers,
     make_optimizers,
 )
-from hrlfd.agents.forger import maze_forger_replay
+from hrlfd.agents.forger import maze_imitation
+from hrlfd.agents.waypoint_methods import evaluation_schedule, run_agent, waypoint_method
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.buffers import flat_batches, high_level_transitions
-from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, adjacency_accuracy, free_cells
-from hrlfd.evaluate import evaluate
-from hrlfd.modules.correction import CellSubgoalCorrection, SubgoalCorrection
+from hrlfd.envs.maze import MAZE_ENV_ID, MAZE_SHAPE, MazeEnv, adjacency_accuracy
+from hrlfd.evaluate import evaluate, visit_counts
 from hrlfd.numerics import check_loss, check_params
 from hrlfd.run.logging import Means, phase_times, progress_bar, system_row
 from hrlfd.run.state import checked_state, finish_run, load_run_state, recipe_modules, run_phase, run_state
@@ -44,7 +45,6 @@ from hrlfd.training import (
     controller_a2c_step,
     make_collector,
     manager_td3_step,
-    optimizer_step,
     resumed_collector,
     train_adjacency,
 )
@@ -68,11 +68,11 @@ def make_env(
     *,
     pretrain: bool = False,
     device="cpu",
-    waypoints: torch.Tensor | None = None,
+    schedule=None,
 ) -> TransformedEnv:
-    """Batched Maze + the two-level transforms (subgoal transition, intrinsic reward, segment aggregation); with
-    ``algo=a2`` the waypoint schedule of ``waypoints`` (None: the goal from the first step, as at evaluation)
-    in place of the manager's transforms."""
+    """Batched Maze + the two-level transforms (subgoal transition, intrinsic reward, segment aggregation); for
+    A² and UOF (:mod:`hrlfd.agents.waypoint_methods`) the transform ``schedule()`` makes in place of the
+    manager's (None: their evaluation schedule)."""
     base = MazeEnv(
         (batch,),
         max_steps=cfg.max_steps,
@@ -81,12 +81,11 @@ def make_env(
         seed=seed,
         device=device,
     )
-    if cfg.waypoint_sequenced:
-        schedule = maze_schedule(cfg, waypoints)
+    if cfg.waypoint_sequenced or cfg.option_manager:
         return TransformedEnv(
             base,
             Compose(
-                schedule,
+                evaluation_schedule(cfg) if schedule is None else schedule(),
                 IntrinsicReward("reached", 2, relative=False),
                 RewardSum(in_keys=["reward"]),
                 StepCounter(),
@@ -121,27 +120,14 @@ class HRLDiscreteRecipe:
     def setup(self) -> None:
         cfg, device = self.cfg, self.device
         self.agent: DiscreteAgent = make_agent(cfg, device)
-        self.waypoints = None
-        if cfg.waypoint_sequenced:  # A²: no manager, the demo's waypoints sequence the controller's goal
-            self.waypoints = maze_waypoints(self.demo, cfg.k)
-            self.agent = with_adaptive_exploration(cfg, self.agent, len(self.waypoints))
+        self.method = waypoint_method(cfg, self.agent, self.demo, device)  # A², UOF: no HRAC manager
+        if self.method is not None:
+            self.agent = self.method.agent
         self.losses = make_losses(cfg, self.agent, self.demo, device)
         self.opts = make_optimizers(cfg, self.losses)
-        self.replay = maze_forger_replay(cfg, self.demo, device) if cfg.demo_replay else None
-        self.hl_rb = (
-            TensorDictReplayBuffer(
-                storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
-            )
-            if self.replay is None
-            else self.replay.agent
-        )
-        self.correction = None
-        if cfg.off_policy_correction:
-            cells = free_cells().to(device)
-            self.correction = CellSubgoalCorrection(
-                self.agent.ctrl_net, cells, MAZE_SHAPE, cfg.correction_refresh
-            )
-            self.hl_rb.append_transform(SubgoalCorrection(self.correction.correct_batch))
+        if self.method is not None:
+            self.opts.update(self.method.optimizers())
+        self.hl_rb, self.replay, self.correction = make_manager_buffers(cfg, self.agent, self.demo, device)
         self.graph = AdjacencyGraph(cfg.k)
         if self.demo is not None and cfg.uses_demo and cfg.adj_demo_trajectory:
             self.graph.add_trajectory(self.demo.states[:, :2])
@@ -153,12 +139,14 @@ class HRLDiscreteRecipe:
         self.wall_before, self.t0, self.bar, self.saved_collector = 0.0, _now(), None, None
 
     def buffers(self) -> dict[str, TensorDictReplayBuffer]:
-        if self.replay is None:
-            return {"hl_buffer": self.hl_rb}
-        return {"hl_buffer": self.hl_rb, "demo_hl_buffer": self.replay.demo}
+        out = {"hl_buffer": self.hl_rb}
+        if self.replay is not None:
+            out["demo_hl_buffer"] = self.replay.demo
+        return out if self.method is None else {**out, **self.method.buffers()}
 
     def modules(self) -> dict[str, torch.nn.Module]:
-        return recipe_modules(self.losses, self.agent)
+        out = recipe_modules(self.losses, self.agent)
+        return out if self.method is None else {**out, **self.method.modules()}
 
     def state_dict(self, collector=None) -> dict:
         """Everything a resume needs (:func:`hrlfd.run.state.run_state`) and this family's counters."""
@@ -171,6 +159,7 @@ class HRLDiscreteRecipe:
             visits=self.visits,
             correction=None if self.correction is None else self.correction.state_dict(),
             forger=None if self.replay is None else self.replay.state_dict(),
+            method=None if self.method is None else self.method.state_dict(),
         )
 
     def load_checkpoint(self, state: dict) -> None:
@@ -181,6 +170,8 @@ class HRLDiscreteRecipe:
         self.visits = [(int(at), counts) for at, counts in state["visits"]]
         if self.replay is not None:
             self.replay.load_state_dict(state["forger"])
+        if self.method is not None:
+            self.method.load_state_dict(state["method"])
         load_run_state(self, state)
 
     def save_checkpoint(self, collector=None) -> None:
@@ -194,7 +185,7 @@ class HRLDiscreteRecipe:
             if self.checkpointer.last_frames is None:
                 self.save_checkpoint()  # frame 0: a resume target and a last good state from the start
             if self.phase == "pretrain":
-                pre_frames = 0 if cfg.waypoint_sequenced else min(cfg.adj_init_frames, cfg.frames)
+                pre_frames = 0 if self.method is not None else min(cfg.adj_init_frames, cfg.frames)
                 if pre_frames > 0:
                     if saved is None:
                         agent.gate.set_mode("uniform")
@@ -247,7 +238,7 @@ class HRLDiscreteRecipe:
                 seed,
                 pretrain=pretrain,
                 device=self.device,
-                waypoints=self.waypoints,
+                schedule=None if self.method is None else self.method.schedule,
             )
             return make_collector(
                 env_fn,
@@ -272,9 +263,9 @@ class HRLDiscreteRecipe:
         self.frames += batch.numel()
         _advance(self.bar, batch.numel())
         done = batch["next", "done"].squeeze(-1)
-        if cfg.waypoint_sequenced:
+        if self.method is not None:
             self._train_reward(batch, done)
-            self._a2_batch(batch, f"frame {self.frames}")
+            self._method_batch(batch, f"frame {self.frames}")
         else:
             self._hierarchy_batch(batch, done)
         if cfg.eval_every_episodes > 0:
@@ -312,14 +303,11 @@ class HRLDiscreteRecipe:
         if done.any():
             self.means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
 
-    def _a2_batch(self, batch: TensorDict, where: str) -> None:
-        """A²: the controller's A2C updates on the sequenced batch, then each subtask's success rate."""
+    def _method_batch(self, batch: TensorDict, where: str) -> None:
+        """A², UOF: the controller's A2C updates on the batch, then what the method learns from it."""
         with timeit("update"):
             self._updates(batch, 0, where)
-        index, reached = subtask_attempts(batch)
-        explore = self.agent.policy[-1]
-        explore.update(index, reached)
-        self.means.add({"subtask_success": float(explore.success.mean())})
+            self.means.add(self.method.learn(batch, self.frames - batch.numel(), self.frames, where))
 
     def _updates(self, batch: TensorDict, n_segments: int, where: str) -> None:
         """A2C on the controller, then the manager's iterations for the segments that batch closed; with
@@ -337,10 +325,10 @@ class HRLDiscreteRecipe:
                 )
             if self.correction is not None:
                 self.correction.controller_updated(cfg.ctrl_updates_per_batch)
-            for _ in range(0 if cfg.waypoint_sequenced else round(n * cfg.man_updates_per_transition)):
-                self._manager_iteration(where)
+            for _ in range(0 if self.method is not None else round(n * cfg.man_updates_per_transition)):
+                self.manager_iteration(where)
 
-    def _manager_iteration(self, where: str, agent_share: float | None = None) -> None:
+    def manager_iteration(self, where: str, agent_share: float | None = None) -> None:
         """One TD3 iteration of the manager on a fresh sample (ForgER: of both buffers, the agent's at
         ``agent_share`` or the scheduled share), with the actor schedule of the config."""
         cfg = self.cfg
@@ -360,17 +348,8 @@ class HRLDiscreteRecipe:
             self.means.add({"demo_share": float(sample["demo"].float().mean())})
 
     def _imitate(self) -> None:
-        """ForgER's imitation phase: ``forger_pretrain_updates`` demo-only iterations of both levels (the
-        controller's cross-entropy on the demo, the manager's TD3 + BC on demo segments)."""
-        ctrl = self.losses.controller
-        for i in range(self.cfg.forger_pretrain_updates):
-            where = f"frame {self.frames} (imitation update {i + 1})"
-            loss = ctrl.imitation_loss()
-            check_loss("loss_controller_bc", loss.item(), where)
-            optimizer_step(self.opts["controller"], loss, ctrl.parameters(), "controller imitation", where)
-            if self.correction is not None:
-                self.correction.controller_updated(1)
-            self._manager_iteration(where, agent_share=0.0)
+        """ForgER's imitation phase (:func:`hrlfd.agents.forger.maze_imitation`)."""
+        maze_imitation(self, self.cfg.forger_pretrain_updates, f"frame {self.frames}")
 
     def _train_adjacency(self, epochs: int) -> None:
         cfg = self.cfg
@@ -402,10 +381,7 @@ class HRLDiscreteRecipe:
             }
         )
         self.logger.log_system({**system_row(self.frames, wall, self.checkpointer.info), **phase_times()})
-        counts = torch.zeros(MAZE_SHAPE)
-        cells = res.paths[res.mask].round().long()
-        counts.index_put_((cells[:, 0], cells[:, 1]), torch.ones(len(cells)), accumulate=True)
-        self.visits.append((self.frames, counts))
+        self.visits.append((self.frames, visit_counts(res.paths, res.mask, MAZE_SHAPE)))
         self.last_eval = {"paths": res.paths, "mask": res.mask}
         if self.bar is not None:
             self.bar.set_postfix(eval_reward=f"{res.reward:.2f}", fps=f"{self.frames / wall:.0f}")
@@ -426,13 +402,9 @@ def load_task_demo(path) -> object:
 
 
 def make_run_agent(cfg: DiscreteConfig, policy_state: dict, device: torch.device) -> DiscreteAgent:
-    """The agent a run's saved policy fits: :func:`make_agent`, with A²'s exploration over as many subtasks as
-    the run had (``algo=a2``)."""
-    agent = make_agent(cfg, device)
-    if not cfg.waypoint_sequenced:
-        return agent
-    (n,) = next(v.shape for k, v in policy_state.items() if k.endswith("success"))
-    return with_adaptive_exploration(cfg, agent, n)
+    """The agent a run's saved policy fits: :func:`make_agent`, with A²'s or UOF's policies over as many
+    subtasks as the run had."""
+    return run_agent(cfg, make_agent(cfg, device), policy_state)
 
 
 def make_eval_env(cfg: DiscreteConfig, episodes: int, seed: int | None):
@@ -448,12 +420,6 @@ def eval_steps(cfg: DiscreteConfig) -> int:
 def rollout_info(cfg: DiscreteConfig) -> dict:
     """What ``hrlfd eval`` and ``hrlfd demo extract`` read of this family (see :mod:`hrlfd.evaluate`)."""
     return {"env_id": MAZE_ENV_ID, "subgoal_kind": "absolute", "has_success": True, "goal_dim": 2}
-
-
-def _now() -> float:
-    import time
-
-    return time.perf_counter()
 
 
 def _close(bar) -> None:

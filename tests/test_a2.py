@@ -9,7 +9,7 @@ from conftest import assert_one_line_error, maze_corridor_demo, run_cli, stop_of
 from tensordict import TensorDict
 
 import hrlfd.recipes.hrl_discrete as maze
-from hrlfd.agents.a2 import maze_waypoints, subtask_attempts
+from hrlfd.agents.a2 import maze_schedule, maze_waypoints, subtask_attempts
 from hrlfd.cli import main
 from hrlfd.data.demo import load_demo
 from hrlfd.data.waypoints import demo_waypoints
@@ -32,7 +32,7 @@ def test_waypoints_take_every_kth_subgoal_drop_repeats_and_end_at_the_goal():
 
 def _corridor_env(demo_fraction: float, waypoints) -> object:
     cfg = build_config("maze", ["algo=a2", "demo=maze_q4", f"a2_demo_fraction={demo_fraction}"])
-    env = maze.make_env(cfg, 1, 0, waypoints=waypoints)
+    env = maze.make_env(cfg, 1, 0, schedule=lambda: maze_schedule(cfg, waypoints))
     env.base_env.random_action_prob = 0.0  # the moves as given
     return env
 
@@ -111,9 +111,10 @@ def test_subtask_attempts_are_read_where_segments_end():
     assert index.tolist() == [0, 1] and reached.tolist() == [True, False]
 
 
-def test_a2_is_refused_on_the_continuous_recipes_in_one_line():
-    code, err = run_cli(["train", "drawer_open", "algo=a2", "demo=x.pt"])
-    assert_one_line_error(code, err, "algo=a2 is built for the maze recipe only")
+@pytest.mark.parametrize("algo", ["a2", "uof"])
+def test_a2_and_uof_are_refused_on_the_continuous_recipes_in_one_line(algo):
+    code, err = run_cli(["train", "drawer_open", f"algo={algo}", "demo=x.pt"])
+    assert_one_line_error(code, err, f"algo={algo} is built for the maze recipe only")
 
 
 # ---------------------------------------------------------------------------------------------- runs
@@ -124,7 +125,8 @@ RUN += ["ctrl_layout=batch", "hidden=64", "progress=false"]
 def _waypoints_passed(run_dir) -> tuple[float, float]:
     """Waypoints passed per sequenced episode, the run's controller against uniform random moves (same envs)."""
     cfg, agent = load_run_agent(maze, run_dir)
-    env = maze.make_env(cfg, 50, 123, waypoints=maze_waypoints(load_demo("maze_q4"), cfg.k))
+    waypoints = maze_waypoints(load_demo("maze_q4"), cfg.k)
+    env = maze.make_env(cfg, 50, 123, schedule=lambda: maze_schedule(cfg, waypoints))
     env.transform[0].demo_fraction = 1.0
     out = []
     for policy in (agent.eval_policy, lambda td: td.set("action", torch.randint(0, 4, td.batch_size))):

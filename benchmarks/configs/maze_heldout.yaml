@@ -19,3 +19,5 @@ lfd_hrl_ac: [algo=lfd_hrl_ac, demo=maze_q4]
 forger: [algo=forger, demo=maze_q4, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
 # the A² baseline (Yang et al. 2022): flat, sequenced by the demo's waypoints in 75 % of the episodes
 a2: [algo=a2, demo=maze_q4, a2_demo_fraction=0.75, a2_eps=0.2, a2_tau=0.3]
+# the UOF baseline (Yang et al. 2021): options over the demo's waypoints, 75 % of the episodes in the demonstrated order
+uof: [algo=uof, demo=maze_q4, uof_demo_fraction=0.75, uof_option_steps=20, uof_eps_decay_episodes=500]

@@ -1,6 +1,6 @@
 # The grid Maze (HRAC's discrete task) with HRLfD-RbRS: every key of `hrlfd train maze`, literal values.
 # Each key's doc and allowed range: `hrlfd config maze`. `algo` fills eta_adjacency, eta_reachability,
-# shaping and manager_shaping where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2).
+# shaping and manager_shaping where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2 | uof).
 
 # run
 recipe: maze
@@ -100,3 +100,18 @@ a2_demo_fraction: 0.75
 a2_eps: 0.2
 a2_sigma: 0.05
 a2_tau: 0.3
+
+# UOF's options over the demo's waypoints (algo=uof)
+uof_option_steps: 20
+uof_demo_fraction: 0.75
+uof_gamma: 0.98
+uof_lr: 0.001
+uof_tau: 0.1
+uof_batch: 128
+uof_buffer: 100000
+uof_updates_per_episode: 2.5
+uof_eps_start: 1.0
+uof_eps_end: 0.02
+uof_eps_decay_episodes: 500
+uof_aaes_eps: 0.2
+uof_aaes_tau: 0.05

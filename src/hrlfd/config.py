@@ -17,7 +17,8 @@ T = TypeVar("T")
 #: Variant presets (paper §5.3): η₂ adjacency, η₁ reachability, λ the controller's shaping, λ_h the manager's
 #: (LfD-HRL, a baseline: Brys et al. 2015 at both levels, :mod:`hrlfd.losses.lfd_hrl`). Explicit keys override them.
 #: ``forger`` (ForgER, Skrynnik et al. 2021) is HRL-0 plus the demo replay of the ``forger_*`` keys; ``a2`` (A²,
-#: Yang et al. 2022) the flat controller sequenced by the demo's waypoints (``a2_*`` keys).
+#: Yang et al. 2022) the flat controller sequenced by the demo's waypoints (``a2_*`` keys); ``uof`` (UOF, Yang et
+#: al. 2021) options over those waypoints (``uof_*`` keys).
 ALGO_PRESETS: dict[str, dict[str, float]] = {
     "hrl0": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
     "hrac": {"eta_adjacency": 20.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
@@ -27,6 +28,7 @@ ALGO_PRESETS: dict[str, dict[str, float]] = {
     "lfd_hrl_ac": {"eta_adjacency": 20.0, "eta_reachability": 0.0, "shaping": 1.0, "manager_shaping": 1.0},
     "forger": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
     "a2": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
+    "uof": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
 }
 
 #: The presets whose demonstration enters through replay (ForgER, :mod:`hrlfd.data.forger`), not a loss term.
@@ -34,6 +36,8 @@ DEMO_REPLAY_ALGOS = ("forger",)
 #: The presets without a learnt manager: the demo's waypoints sequence a flat goal-conditioned policy (A²,
 #: :mod:`hrlfd.transforms.waypoints`).
 WAYPOINT_ALGOS = ("a2",)
+#: The presets whose manager is a discrete choice among the demo's waypoints (UOF, :mod:`hrlfd.losses.uof`).
+OPTION_ALGOS = ("uof",)
 
 
 def parse_config(
@@ -248,10 +252,15 @@ class HierarchyConfig:
 
     @property
     def uses_demo(self) -> bool:
-        """True when a demonstration term is on (η₁, λ or λ_h > 0), the demo is replayed (ForgER) or sequences
-        the policy (A²); HRL-0 and HRAC ignore any demo."""
+        """True when a demonstration term is on (η₁, λ or λ_h > 0), the demo is replayed (ForgER), sequences
+        the policy (A²) or gives the options (UOF); HRL-0 and HRAC ignore any demo."""
         terms = bool(self.eta_reachability) or bool(self.shaping) or bool(self.manager_shaping)
-        return terms or self.demo_replay or self.waypoint_sequenced
+        return terms or self.demo_replay or self.waypoint_sequenced or self.option_manager
+
+    @property
+    def option_manager(self) -> bool:
+        """True when the manager picks among the demo's waypoints as options (``algo=uof``)."""
+        return getattr(self, "algo", None) in OPTION_ALGOS
 
     @property
     def waypoint_sequenced(self) -> bool:
@@ -317,6 +326,43 @@ class A2Config:
     a2_tau: float = knob(
         _, "τ: the success rates' step towards each batch's share (A²: 0.3)", "unit_interval"
     )
+
+
+@dataclasses.dataclass
+class UOFConfig:
+    """UOF's options over the demo's waypoints (``algo=uof``; :mod:`hrlfd.losses.uof`,
+    :mod:`hrlfd.modules.options`)."""
+
+    uof_option_steps: int = knob(
+        _,
+        "an option times out after this many steps (ours: 2k, slack for the Maze's random moves)",
+        "at_least_one",
+    )
+
+    uof_demo_fraction: float = knob(
+        _,
+        "η: the share of episodes following the demonstrated option order (UOF: 12 of every 16)",
+        "unit_interval",
+    )
+    uof_gamma: float = knob(_, "γ of the option values, per primitive step (UOF: 0.98)", "unit_interval")
+    uof_lr: float = knob(_, "the option values' learning rate (UOF: 0.001)", "positive")
+    uof_tau: float = knob(_, "Polyak rate of their targets (UOF: 0.1)", "unit_interval")
+    uof_batch: int = knob(_, "their batch (UOF: 128)", "at_least_one")
+    uof_buffer: int = knob(_, "their buffer, in primitive steps (UOF: 10⁶)", "at_least_one")
+    uof_updates_per_episode: float = knob(
+        _, "their updates per 'max_steps' frames (UOF: 40 per 16)", "non_negative"
+    )
+    uof_eps_start: float = knob(_, "ε-greedy over options at the start (UOF: 1)", "unit_interval")
+    uof_eps_end: float = knob(_, "… at the end (UOF: 0.02)", "unit_interval")
+    uof_eps_decay_episodes: float = knob(
+        _,
+        "its exponential decay constant, in episodes (UOF: 30000; ours: scaled to the budget)",
+        "non_negative",
+    )
+    uof_aaes_eps: float = knob(
+        _, "AAES ε_max: uniform actions at ε_max(1 − sr_o) (UOF: 0.2)", "unit_interval"
+    )
+    uof_aaes_tau: float = knob(_, "AAES τ: sr_o ← (1 − τ)sr_o + τ·share (UOF: 0.05)", "unit_interval")
 
 
 @dataclasses.dataclass

@@ -66,6 +66,13 @@ def evaluate(
     )
 
 
+def visit_counts(paths: torch.Tensor, mask: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
+    """How often the masked steps of ``paths`` (N, T, 2) visited each grid cell, a ``shape`` float tensor."""
+    counts = torch.zeros(shape)
+    cells = paths[mask].round().long()
+    return counts.index_put_((cells[:, 0], cells[:, 1]), torch.ones(len(cells)), accumulate=True)
+
+
 # ---------------------------------------------------------------------------------------------- a run's checkpoint
 def load_run_agent(recipe, run_dir, device="cpu"):
     """Rebuild the agent of a run from its latest checkpoint: ``recipe.Config`` from the saved config,

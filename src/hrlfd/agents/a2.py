@@ -53,6 +53,39 @@ def with_adaptive_exploration(cfg, agent, n_subtasks: int):
     )
 
 
+class A2Method:
+    """A² inside the Maze recipe: the waypoints, the schedule of the training envs, the agent's policies, and
+    what each batch teaches beyond the controller's A2C (the success rates). No state beyond the policy's."""
+
+    def __init__(self, cfg, agent, demo, device) -> None:
+        self.cfg, self.waypoints = cfg, maze_waypoints(demo, cfg.k)
+        self.agent = with_adaptive_exploration(cfg, agent, len(self.waypoints))
+
+    def schedule(self) -> WaypointSchedule:
+        return maze_schedule(self.cfg, self.waypoints)
+
+    def modules(self) -> dict:
+        return {}
+
+    def buffers(self) -> dict:
+        return {}
+
+    def optimizers(self) -> dict:
+        return {}
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
+
+    def learn(self, batch: TensorDictBase, frames_before: int, frames: int, where: str) -> dict[str, float]:
+        index, reached = subtask_attempts(batch)
+        explore = self.agent.policy[-1]
+        explore.update(index, reached)
+        return {"subtask_success": float(explore.success.mean())}
+
+
 def subtask_attempts(batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
     """(subtask index, reached) of every subtask that ended in ``batch``: reached and switched, or cut by the
     episode's end (reached when the last step earned the intrinsic reward)."""
@@ -62,4 +95,4 @@ def subtask_attempts(batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]
     return index, reached
 
 
-__all__ = ["maze_schedule", "maze_waypoints", "subtask_attempts", "with_adaptive_exploration"]
+__all__ = ["A2Method", "maze_schedule", "maze_waypoints", "subtask_attempts", "with_adaptive_exploration"]

@@ -133,7 +133,10 @@ class ContinuousConfig(ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyCo
         )
         self.task.resolve(self)
         validate_common(self, LOGGERS, DEVICES)
-        require(not self.waypoint_sequenced, f"algo={self.algo} is built for the maze recipe only")
+        require(
+            not (self.waypoint_sequenced or self.option_manager),
+            f"algo={self.algo} is built for the maze recipe only",
+        )
         if self.video:
             from hrlfd.video import check_rendering
 

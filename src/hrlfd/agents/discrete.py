@@ -23,6 +23,7 @@ from hrlfd.config import (
     HierarchyConfig,
     ManagerConfig,
     RunConfig,
+    UOFConfig,
     knob,
     require,
     validate_common,
@@ -44,7 +45,9 @@ _ = "???"
 
 
 @dataclass
-class DiscreteConfig(A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
+class DiscreteConfig(
+    UOFConfig, A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig
+):
     """The Maze agent's keys: the shared sections (:mod:`hrlfd.config`) and the discrete family's own."""
 
     ctrl_layout: str = knob(
@@ -274,3 +277,29 @@ def make_optimizers(cfg, losses: DiscreteLosses) -> dict[str, torch.optim.Optimi
         "controller": adam(losses.controller.parameters(), lr=cfg.ctrl_lr),
         "adjacency": adam(losses.adjacency.parameters(), lr=cfg.adj_lr),
     }
+
+
+def make_manager_buffers(cfg, agent: DiscreteAgent, demo, device):
+    """(the manager's replay buffer, ForgER's replay or None, HIRO's correction or None): uniform replay, or
+    ForgER's prioritized agent buffer beside its demo buffer (``algo=forger``); with ``off_policy_correction`` the
+    buffer relabels its subgoals at sample time (:class:`~hrlfd.modules.correction.SubgoalCorrection`)."""
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    from hrlfd.agents.forger import maze_forger_replay
+    from hrlfd.envs.maze import free_cells
+    from hrlfd.modules.correction import CellSubgoalCorrection, SubgoalCorrection
+
+    replay = maze_forger_replay(cfg, demo, device) if cfg.demo_replay else None
+    if replay is None:
+        rb = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.man_buffer, device=device), batch_size=cfg.man_batch
+        )
+    else:
+        rb = replay.agent
+    correction = None
+    if cfg.off_policy_correction:
+        correction = CellSubgoalCorrection(
+            agent.ctrl_net, free_cells().to(device), MAZE_SHAPE, cfg.correction_refresh
+        )
+        rb.append_transform(SubgoalCorrection(correction.correct_batch))
+    return rb, replay, correction

@@ -76,4 +76,22 @@ def continuous_forger_replays(cfg, demo, device) -> dict[str, ForgERReplay]:
     }
 
 
-__all__ = ["continuous_forger_replays", "maze_forger_replay"]
+def maze_imitation(recipe, iterations: int, where: str) -> None:
+    """ForgER's imitation phase on the Maze: ``iterations`` demo-only iterations of both levels, the controller's
+    cross-entropy on the demo (:meth:`~hrlfd.losses.forger.ForgERControllerA2CLoss.imitation_loss`) and the
+    manager's TD3 + BC on the demo's segments (``recipe.manager_iteration`` at an agent share of 0)."""
+    from hrlfd.numerics import check_loss
+    from hrlfd.training import optimizer_step
+
+    ctrl = recipe.losses.controller
+    for i in range(iterations):
+        at = f"{where} (imitation update {i + 1})"
+        loss = ctrl.imitation_loss()
+        check_loss("loss_controller_bc", loss.item(), at)
+        optimizer_step(recipe.opts["controller"], loss, ctrl.parameters(), "controller imitation", at)
+        if recipe.correction is not None:
+            recipe.correction.controller_updated(1)
+        recipe.manager_iteration(at, agent_share=0.0)
+
+
+__all__ = ["continuous_forger_replays", "maze_forger_replay", "maze_imitation"]
