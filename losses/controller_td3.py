@@ -95,23 +95,29 @@ class ControllerTD3Loss(GoalTD3Loss):
         return self.potential(observation, subgoal, action).unsqueeze(-1)
 
     @torch.no_grad()
-    def shaping_reward(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
-        r"""(λF^D, Φ(s, g, a)) per sample, F^D = γ_l(1 − d)Φ(s', g', π'(s̄', g')) − Φ(s, g, a)."""
+    def shaping_reward(
+        self, tensordict: TensorDictBase, next_action: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        r"""(λF^D, Φ(s, g, a)) per sample, F^D = γ_l(1 − d)Φ(s', g', a') − Φ(s, g, a), a' = π'(s̄', g')
+        (``next_action`` when the caller has it)."""
         s, g = tensordict.get(self.tensor_keys.observation), tensordict.get(self.tensor_keys.subgoal)
         phi = self.demo_potential(s, g, tensordict.get(self.tensor_keys.action))
         if not self.shaping_on:
             return torch.zeros_like(phi), phi
         nxt = self.next_inputs(tensordict)
-        a2 = self.actor_target(*nxt)
+        a2 = self.actor_target(*nxt) if next_action is None else next_action
         phi2 = self.demo_potential(nxt[0], nxt[1], a2)
         f = similarity_shaping(phi, phi2, self.gamma, self.stop_flag(tensordict))
         return self.shaping * f, phi
 
-    def target_value(self, tensordict: TensorDictBase, reward: torch.Tensor) -> torch.Tensor:
-        """y = reward + γ_l(1 − d)·min Q'(s̄', g', π'(s̄', g') + ε) (``reward`` already shaped)."""
+    def target_value(
+        self, tensordict: TensorDictBase, reward: torch.Tensor, next_action: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """y = reward + γ_l(1 − d)·min Q'(s̄', g', a' + ε) (``reward`` already shaped; a' = π'(s̄', g'), or
+        ``next_action``)."""
         with torch.no_grad():
             nxt = self.next_inputs(tensordict)
-            a2 = self.actor_target(*nxt)
+            a2 = self.actor_target(*nxt) if next_action is None else next_action
             if self.policy_noise > 0:
                 noise = (torch.randn_like(a2) * self.policy_noise).clamp(-self.noise_clip, self.noise_clip)
                 a2 = a2 + noise
@@ -119,11 +125,17 @@ class ControllerTD3Loss(GoalTD3Loss):
             q2 = torch.minimum(self.critics_target[0](*nxt, a2), self.critics_target[1](*nxt, a2))
             return reward + self.gamma * (1 - self.stop_flag(tensordict)) * q2
 
-    def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
-        """Σ_i ℓ(Q_i(s̄, g, a), y) with y = r^l + λF^D + γ_l(1 − d)·min Q'."""
+    def value_loss(
+        self, tensordict: TensorDictBase, next_action: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, dict]:
+        """Σ_i ℓ(Q_i(s̄, g, a), y) with y = r^l + λF^D + γ_l(1 − d)·min Q'; one forward of the target actor at
+        (s̄', g') serves F^D and the TD target."""
         reward = tensordict.get(("next", self.tensor_keys.reward)).float()
-        shaped, phi = self.shaping_reward(tensordict)
-        y = self.target_value(tensordict, reward + shaped)
+        if next_action is None and self.shaping_on:
+            with torch.no_grad():
+                next_action = self.actor_target(*self.next_inputs(tensordict))
+        shaped, phi = self.shaping_reward(tensordict, next_action)
+        y = self.target_value(tensordict, reward + shaped, next_action)
         x = self.inputs(tensordict)
         a = tensordict.get(self.tensor_keys.action)
         q1, q2 = self.critics[0](*x, a), self.critics[1](*x, a)

@@ -79,24 +79,34 @@ class LfDHRLManagerLoss(ManagerLoss):
         return self.manager_potential(observation, subgoal, None).unsqueeze(-1)
 
     @torch.no_grad()
-    def manager_shaping_reward(self, tensordict: TensorDictBase) -> torch.Tensor:
-        """λ_h·F_h per sample, (B, 1): F_h = γ_h(1 − d)Φ_h(s', π'_h(s')) − Φ_h(s, g)."""
+    def manager_shaping_reward(
+        self, tensordict: TensorDictBase, g_next: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """λ_h·F_h per sample, (B, 1): F_h = γ_h(1 − d)Φ_h(s', g') − Φ_h(s, g), g' = π'_h(s') (``g_next`` when
+        the caller has it)."""
         phi = self._phi(tensordict.get(self.observation_key), tensordict.get(self.tensor_keys.action))
-        g_next = self.actor_target(*self.next_inputs(tensordict))
+        if g_next is None:
+            g_next = self.actor_target(*self.next_inputs(tensordict))
         phi_next = self._phi(tensordict.get(("next", self.observation_key)), g_next)
         stop = tensordict.get(("next", self.tensor_keys.terminated))
         return self.manager_shaping * similarity_shaping(phi, phi_next, self.gamma, stop.reshape(phi.shape))
 
-    def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
-        """The manager's critic loss on r^h + λ_h·F_h (and the reward-form reachability term, if on)."""
+    def value_loss(
+        self, tensordict: TensorDictBase, next_action: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, dict]:
+        """The manager's critic loss on r^h + λ_h·F_h (and the reward-form reachability term, if on); one
+        forward of the target actor at s' serves F_h and the TD target."""
         if self.manager_shaping == 0:
-            return super().value_loss(tensordict)
-        shaped = self.manager_shaping_reward(tensordict)
+            return super().value_loss(tensordict, next_action)
+        if next_action is None:
+            with torch.no_grad():
+                next_action = self.actor_target(*self.next_inputs(tensordict))
+        shaped = self.manager_shaping_reward(tensordict, next_action)
         key = ("next", self.tensor_keys.reward)
         td = tensordict.clone(False)
         reward = td.get(key).float()
         td.set(key, reward + shaped.reshape(reward.shape))
-        loss, meta = super().value_loss(td)
+        loss, meta = super().value_loss(td, next_action)
         meta["manager_shaping_reward"] = shaped.mean()
         return loss, meta
 

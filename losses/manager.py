@@ -123,17 +123,19 @@ class ManagerLoss(GoalTD3Loss):
             out["reachability_hinge"] = self.reachability_hinge(tensordict, subgoal, psi_goal)
         return out
 
-    def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
+    def value_loss(
+        self, tensordict: TensorDictBase, next_action: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, dict]:
         """TD3's critic loss; with ``reach_form="reward"`` on r^h − η₁·H(d_st(𝒯, g), m) for the stored g."""
         if self.reachability is None or self.reach_form != "reward":
-            return super().value_loss(tensordict)
+            return super().value_loss(tensordict, next_action)
         with torch.no_grad():
             hinge = self.reachability_hinge(tensordict, tensordict.get(self.tensor_keys.action))
         key = ("next", self.tensor_keys.reward)
         td = tensordict.clone(False)
         reward = td.get(key).float()
         td.set(key, reward - self.eta_reachability * hinge.reshape(reward.shape))
-        loss, meta = super().value_loss(td)
+        loss, meta = super().value_loss(td, next_action)
         meta["reachability_hinge"] = hinge.mean()
         return loss, meta
 

@@ -100,11 +100,13 @@ class GoalTD3Loss(LossModule):
     def critic_parameters(self) -> list[nn.Parameter]:
         return list(self.critics.parameters())
 
-    def target_value(self, tensordict: TensorDictBase, reward: torch.Tensor) -> torch.Tensor:
-        """y = r + γ(1 − term)·min Q'(s', π'(s') + ε)."""
+    def target_value(
+        self, tensordict: TensorDictBase, reward: torch.Tensor, next_action: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """y = r + γ(1 − term)·min Q'(s', π'(s') + ε); ``next_action``: π'(s') when the caller has it already."""
         with torch.no_grad():
             nxt = self.next_inputs(tensordict)
-            a2 = self.actor_target(*nxt)
+            a2 = self.actor_target(*nxt) if next_action is None else next_action
             if self.policy_noise > 0:
                 noise = (torch.randn_like(a2) * self.policy_noise).clamp(-self.noise_clip, self.noise_clip)
                 a2 = a2 + noise
@@ -113,9 +115,12 @@ class GoalTD3Loss(LossModule):
             term = tensordict.get(("next", self.tensor_keys.terminated)).to(q2.dtype)
             return reward + self.gamma * (1 - term) * q2
 
-    def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
+    def value_loss(
+        self, tensordict: TensorDictBase, next_action: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, dict]:
+        """Σ_i ℓ(Q_i(s, a), y) (see :meth:`critic_loss`); ``next_action``: π'(s') if already computed."""
         reward = tensordict.get(("next", self.tensor_keys.reward)).float()
-        y = self.target_value(tensordict, reward)
+        y = self.target_value(tensordict, reward, next_action)
         x = self.inputs(tensordict)
         a = tensordict.get(self.tensor_keys.action)
         q1, q2 = self.critics[0](*x, a), self.critics[1](*x, a)

@@ -202,6 +202,24 @@ def test_controller_shaping_is_lambda_times_gamma_phi_next_minus_phi(with_action
     torch.testing.assert_close(loss.target_value(td, r + shaped) - plain.target_value(td, r), shaped)
 
 
+def test_one_target_actor_forward_serves_the_shaping_and_the_td_target():
+    td, pot = _transitions(), _potential(True)
+    loss = _controller(0.7, pot, noise_clip=0.5)
+    calls = []
+    loss.actor_target.register_forward_hook(lambda *args: calls.append(1))
+    loss.policy_noise = 0.2
+    torch.manual_seed(0)
+    shared, _ = loss.value_loss(td)
+    assert len(calls) == 1
+    # the same loss as computing π'(s̄', g') separately for F^D and for y (same noise draw)
+    shaped, _ = loss.shaping_reward(td)
+    torch.manual_seed(0)
+    y = loss.target_value(td, td["next", "intrinsic_reward"] + shaped)
+    q1, q2 = (c(td["observation"], td["subgoal"], td["action"]) for c in loss.critics)
+    expected = loss.distance(q1, y) + loss.distance(q2, y)
+    torch.testing.assert_close(shared, expected)
+
+
 def test_controller_without_shaping_is_plain_td3():
     td = _transitions()
     off = _controller(0.0, _potential())  # λ = 0 with a demo: no shaping at all

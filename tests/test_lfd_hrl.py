@@ -140,3 +140,16 @@ def test_the_manager_step_logs_the_manager_shaping_reward():
     expected = lfd.manager_shaping_reward(td).mean().item()
     out = manager_td3_step(SimpleNamespace(manager=lfd), opts, td, 1.0, 0.005, "test")
     assert out["manager_shaping_reward"] == pytest.approx(expected)
+
+
+def test_one_target_actor_forward_serves_the_manager_shaping_and_the_td_target():
+    lfd, plain, _ = _losses(0.5)
+    calls = []
+    lfd.actor_target.register_forward_hook(lambda *args: calls.append(1))
+    td = _batch()
+    loss, _ = lfd.value_loss(td)
+    assert len(calls) == 1
+    shaped = lfd.manager_shaping_reward(td)  # its own forward: the same F_h
+    shifted = td.clone()
+    shifted["next", "reward"] = td["next", "reward"] + shaped
+    torch.testing.assert_close(loss, plain.value_loss(shifted)[0])
