@@ -88,6 +88,28 @@ def test_similarity_potential_values():
     torch.testing.assert_close(cont(s[:1], g[:1], torch.tensor([[1.0]])), torch.exp(torch.tensor([-0.5])))
 
 
+def test_similarity_potential_matches_the_exact_exponent_far_from_the_origin():
+    """Coordinates near 20 and a batch on the demo: the matmul form keeps the float64 value to 1e-4."""
+    gen = torch.Generator().manual_seed(0)
+    demo_s = 20 + torch.randn(300, 6, generator=gen)
+    demo_g, demo_a = torch.randn(300, 2, generator=gen), 10 * torch.randn(300, 3, generator=gen)
+    pot = SimilarityPotential(
+        demo_s, demo_g, demo_a, sigma_s=0.5, sigma_g=2.0, sigma_a=4.0, subgoal_weight=3.0
+    )
+    s = demo_s[:64] + 0.01 * torch.randn(64, 6, generator=gen)
+    g, a = demo_g[:64] + 0.01, demo_a[:64] - 0.02
+    x = torch.cat([s[:, :2] / 0.5, 3**0.5 * g / 2.0, a / 4.0], -1).double()
+    d = torch.cat([demo_s[:, :2] / 0.5, 3**0.5 * demo_g / 2.0, demo_a / 4.0], -1).double()
+    exact = (-0.5 * (x[:, None] - d[None]).square().sum(-1)).amax(-1).exp()
+    assert (pot(s, g, a).double() - exact).abs().max() < 1e-4 and exact.min() > 0.5
+    assert set(pot.state_dict()) == {"state_dims", "demo_features", "demo_actions"}  # derived rows not saved
+    other = SimilarityPotential(
+        demo_s + 1, demo_g, demo_a, sigma_s=0.5, sigma_g=2.0, sigma_a=4.0, subgoal_weight=3.0
+    )
+    other.load_state_dict(pot.state_dict())  # the derived rows follow the loaded demo
+    torch.testing.assert_close(other(s, g, a), pot(s, g, a))
+
+
 def _a2c(potential=None, coef=0.0, gamma=0.9):
     from tensordict.nn import TensorDictModule
     from torchrl.modules import ProbabilisticActor, ValueOperator

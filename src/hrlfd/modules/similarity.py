@@ -11,7 +11,11 @@ with κ_a = 1[a = a^D] for discrete actions, a Gaussian kernel exp(−½‖a −
 κ_a = 1 for a demo without actions. f selects the state features compared (the goal-space coordinates φ(s) by
 default). The shaping reward is F = γΦ(s′, g′, a′) − Φ(s, g, a) (:mod:`hrlfd.losses.controller`).
 
-Everything is one ``torch.cdist`` against all demo rows: no loop over batch or demo rows.
+The exponent is one matmul against all demo rows, no loop over batch or demo rows: with the features
+u = [f(s)/σ_s, √w·g/σ_g] (and a/σ_a appended for continuous actions, so the action kernel joins the same
+product), ‖u − u^D‖² = ‖u − c‖² + ‖u^D − c‖² − 2(u − c)·(u^D − c), each term centred at the demo's mean c so
+that the cancellation error scales with the demo's spread rather than with the coordinates' magnitude; the demo's
+side is computed once.
 """
 
 from __future__ import annotations
@@ -60,6 +64,30 @@ class SimilarityPotential(nn.Module):
         else:
             a = demo_actions.long() if self.discrete else demo_actions.float() / sigma_a
             self.register_buffer("demo_actions", a)
+        self._demo_side("plain", self.demo_features)
+        if demo_actions is not None and not self.discrete:
+            self._demo_side("joint", torch.cat([self.demo_features, self.demo_actions], -1))
+
+    def _demo_side(self, name: str, demo: torch.Tensor) -> None:
+        """The demo's centred rows, their squared norms and the centre, as non-persistent buffers (derived from
+        the saved ones, so a state dict holds what it held before)."""
+        centre = demo.mean(0)
+        rows = demo - centre
+        self.register_buffer(f"_{name}_centre", centre, persistent=False)
+        self.register_buffer(f"_{name}_rows", rows, persistent=False)
+        self.register_buffer(f"_{name}_sq", rows.square().sum(-1), persistent=False)
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs) -> None:
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+        self._demo_side("plain", self.demo_features)
+        if self.demo_actions is not None and not self.discrete:
+            self._demo_side("joint", torch.cat([self.demo_features, self.demo_actions], -1))
+
+    def squared_distances(self, x: torch.Tensor, side: str = "plain") -> torch.Tensor:
+        """(N, T) ‖x − u^D‖² of features x (N, D) to every demo row, by one centred matmul."""
+        centre, rows, sq = (getattr(self, f"_{side}_{k}") for k in ("centre", "rows", "sq"))
+        xc = x - centre
+        return (xc.square().sum(-1, keepdim=True) + sq - 2 * xc @ rows.T).clamp_min(0)
 
     def features(self, states: torch.Tensor, subgoals: torch.Tensor) -> torch.Tensor:
         """[f(s)/σ_s, √w·g/σ_g]: squared Euclidean distances of these are the kernel's exponent."""
@@ -72,18 +100,16 @@ class SimilarityPotential(nn.Module):
         """Φ for a batch of any leading shape; returns the leading shape (no trailing 1)."""
         lead = states.shape[:-1]
         x = self.features(states.float(), subgoals.float()).reshape(-1, self.demo_features.shape[-1])
-        sq = torch.cdist(x, self.demo_features).square()  # (N, T)
-        if self.demo_actions is not None and actions is not None:
-            if self.discrete:
-                a = actions.reshape(-1).long()
-                log_k = torch.where(a[:, None] == self.demo_actions[None, :], 0.0, float("-inf"))
-            else:
-                a = actions.reshape(-1, self.demo_actions.shape[-1]).float() / self.sigma_a
-                log_k = -0.5 * torch.cdist(a, self.demo_actions).square()
-            sq_total = -0.5 * sq + log_k
+        with_actions = self.demo_actions is not None and actions is not None
+        if with_actions and not self.discrete:
+            a = actions.reshape(-1, self.demo_actions.shape[-1]).float() / self.sigma_a
+            exponent = -0.5 * self.squared_distances(torch.cat([x, a], -1), "joint")
         else:
-            sq_total = -0.5 * sq
-        return sq_total.amax(-1).exp().reshape(lead)
+            exponent = -0.5 * self.squared_distances(x)
+            if with_actions:  # κ_a = 1[a = a^D]
+                same = actions.reshape(-1, 1).long() == self.demo_actions[None, :]
+                exponent = exponent.masked_fill(~same, float("-inf"))
+        return exponent.amax(-1).exp().reshape(lead)
 
     def expected(self, states: torch.Tensor, subgoals: torch.Tensor, probs: torch.Tensor) -> torch.Tensor:
         """E_{a∼π}[Φ(s, g, a)] for discrete actions with probabilities ``probs`` (..., n_actions)."""
