@@ -2,7 +2,8 @@
 plain PyTorch.
 
 All sides use the same networks (copies of the Ant recipe's controller: actor 300-300 on (s̄, g), twin critics),
-the same batch (128 by default) and HRAC's TD3 update (target smoothing noise 0.2 clipped at 0.5, smooth-L1 critic
+the same batch (128 by default) and HRAC's TD3 update (target smoothing noise 0.2 clipped at 0.5, in action
+units as the recipe's loss takes them, on ±30 actions; smooth-L1 critic
 loss, actor step every iteration, Polyak τ = 0.005). Ours is ``hrlfd.training.controller_td3_step``
 (``ControllerTD3Loss`` on a TensorDict, with the numerics guard, fused Adam); the plain one is a function on
 tensors (Adam, one fused ``lerp`` for the targets); TorchRL's is ``torchrl.objectives.TD3Loss`` (vmapped twin
@@ -70,9 +71,7 @@ class PlainTD3:
 
     def update(self, s, g, a, r, s2, g2, d) -> None:
         with torch.no_grad():
-            eps = (torch.randn_like(a) * self.noise * self.a_max).clamp(
-                -self.clip * self.a_max, self.clip * self.a_max
-            )
+            eps = (torch.randn_like(a) * self.noise).clamp(-self.clip, self.clip)
             a2 = (self.actor_t(s2, g2) + eps).clamp(-self.a_max, self.a_max)
             q_t = torch.min(self.q1_t(s2, g2, a2), self.q2_t(s2, g2, a2))
             y = r + self.gamma * (1 - d) * q_t
@@ -100,8 +99,8 @@ class TorchRLTD3:
             ),
             bounds=(-A_MAX, A_MAX),
             num_qvalue_nets=2,
-            policy_noise=cfg.ctrl_policy_noise * A_MAX,
-            noise_clip=cfg.ctrl_noise_clip * A_MAX,
+            policy_noise=cfg.ctrl_policy_noise,
+            noise_clip=cfg.ctrl_noise_clip,
             loss_function="smooth_l1",
         )
         self.loss.set_keys(reward="intrinsic_reward")
