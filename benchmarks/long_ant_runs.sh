@@ -8,10 +8,13 @@
 #   nohup bash benchmarks/long_ant_runs.sh ../longruns >> ../longruns/long_ant_runs.log 2>&1 &
 #
 # Run it again in every session on the same machine: finished runs are skipped, unfinished ones resume from their
-# last checkpoint. CORE picks the CPU core (default 1).
+# last checkpoint. CORE picks the CPU core (default 1); RUNS_DIR the folder of the run directories, relative to the
+# worktree (default runs/). Where a work tree is re-laid from its tracked and non-ignored files only, name a folder
+# that .gitignore does not match (e.g. RUNS_DIR=ant_runs), or the checkpoints do not carry over.
 set -uo pipefail
 wt=$(cd "${1:?usage: long_ant_runs.sh WORKTREE}" && pwd)
 core=${CORE:-1}
+runs_dir=${RUNS_DIR:-runs}
 cd "$wt"
 export WANDB_MODE=offline WANDB_SILENT=true OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 hrlfd=(taskset -c "$core" "$wt/.venv/bin/hrlfd")
@@ -26,7 +29,7 @@ runs=(
 for entry in "${runs[@]}"; do
   name=${entry%%|*}
   args=${entry#*|}
-  dir=runs/$name
+  dir=$runs_dir/$name
   if [ -f "$dir/config.yaml" ]; then
     echo "$(date -Is) resume $dir"
     "${hrlfd[@]}" train --resume "$dir"

@@ -58,7 +58,9 @@ def resume_training(run_dir: Path, frames: str | int | None = None) -> Path:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    from hrlfd.run.allocator import keep_freed_memory
 
+    keep_freed_memory()  # large update temporaries reused from the heap, not re-faulted every call
     overrides = list(args.overrides)
     if args.recipe is not None and "=" in args.recipe:  # ``train --resume DIR frames=N``: no recipe given
         overrides.insert(0, args.recipe)
