@@ -1,18 +1,16 @@
-"""HRAC's discrete schedule, pinned: the manager actor's steps, the controller's per-episode updates, time-outs in
-the manager's TD target, the evaluation cadence in episodes; and the readings' config checks."""
+"""HRAC's discrete schedule, pinned: the manager actor's steps, the controller's per-episode updates, the evaluation
+cadence in episodes; and the readings' config checks (time-outs in the manager's TD target:
+``test_high_level_timeouts.py``)."""
 
 import csv
 from pathlib import Path
 
 import pytest
-import torch
 from conftest import TINY_MAZE, stop_of
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 import hrlfd.recipes.hrl_discrete as maze
 from hrlfd.cli import main
 from hrlfd.config import parse_config
-from hrlfd.data.buffers import high_level_transitions
 from hrlfd.errors import HrlfdError
 
 TINY = [*TINY_MAZE, "logger=none", "algo=hrac", "demo=null"]
@@ -83,29 +81,6 @@ def test_evaluation_every_n_training_episodes(tmp_path):
     frames = _frames(run_dir)
     assert frames[:4] == [960, 1120, 1280, 1440]
     assert frames[-1] == 2400
-
-
-def _rollout(timeout_terminal: bool):
-    cfg = parse_config(maze.Config, ["algo=hrac", "demo=null", "max_steps=20", "hidden=16"])
-    agent = maze.make_agent(cfg, torch.device("cpu"))
-    agent.gate.set_mode("uniform")
-    env = maze.make_env(cfg, 3, seed=0)
-    with set_exploration_type(ExplorationType.RANDOM):
-        batch = env.rollout(45, agent.policy, break_when_any_done=False)
-    return batch, high_level_transitions(batch, timeout_terminal=timeout_terminal, start_step=True)
-
-
-def test_time_outs_end_the_managers_td_target_only_when_asked():
-    batch, hl = _rollout(True)
-    _, hl_boot = _rollout(False)
-    truncated = batch[batch["next", "replan"].squeeze(-1)]["next", "truncated"]
-    assert truncated.sum() == 6  # 3 envs time out at steps 20 and 40
-    assert torch.equal(hl["next", "terminated"], hl["next", "done"])
-    assert hl["next", "terminated"].sum() == 6
-    assert hl_boot["next", "terminated"].sum() == 0  # no goal reached: bootstrapped through the time-outs
-    # each transition knows when its segment started: 0, 10 in every episode (the 45-step cut leaves 40, unfinished)
-    assert sorted(set(hl["step"].flatten().tolist())) == [0, 10]
-    assert (hl["length"] == 10).all()
 
 
 @pytest.mark.parametrize(
