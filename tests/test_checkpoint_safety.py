@@ -206,7 +206,7 @@ def test_a_maze_checkpoint_loads_with_weights_only(maze_run, capsys):
 def test_an_ant_checkpoint_loads_with_weights_only(tmp_path, monkeypatch):
     run_dir = tmp_path / "run"
     _stop_after_a_batch(monkeypatch, continuous.HRLContinuousRecipe)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM at frame 100: checkpoint saved"):
         continuous.train(build_config("ant_maze", [*ANT_TINY, f"run_dir={run_dir}", "algo=hrac"]))
     env = _loads_plain(run_dir)["collector"]["env"]
     assert env["sim_state"]["data"].dtype == torch.float64  # MuJoCo's state, bit for bit
@@ -215,7 +215,7 @@ def test_an_ant_checkpoint_loads_with_weights_only(tmp_path, monkeypatch):
 def test_a_metaworld_checkpoint_loads_with_weights_only(tmp_path, monkeypatch):
     run_dir = tmp_path / "run"
     _stop_after_a_batch(monkeypatch, continuous.HRLContinuousRecipe)  # Meta-World runs on it too
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM at frame 25: checkpoint saved"):
         continuous.train(build_config("drawer_open", [*METAWORLD_TINY, f"run_dir={run_dir}", "algo=hrac"]))
     envs = _loads_plain(run_dir)["collector"]["env"]["envs"]
     assert envs and "mj" in envs[0] and "attrs" in envs[0]

@@ -193,7 +193,8 @@ def test_demo_make_and_import(tmp_path, capsys):
 
 
 def test_console_script_entry_point(tmp_path):
-    """The installed ``hrlfd`` command (a subprocess, like a user's shell)."""
+    """``python -m hrlfd.cli`` (the module's ``__main__`` guard) in a subprocess; the installed ``hrlfd`` script
+    itself: test_cli_errors.test_installed_console_script."""
     res = subprocess.run(
         [sys.executable, "-m", "hrlfd.cli", "train", "maze", "k=0"],
         capture_output=True,

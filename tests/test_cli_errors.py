@@ -1,9 +1,10 @@
 """Every CLI error path a user can reach: one line ``hrlfd: error: …`` naming the problem, exit code 2, and the
 installed ``hrlfd`` console script itself."""
 
-import shutil
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -84,10 +85,15 @@ def test_demo_import_errors(tmp_path, capsys):
     assert not (tmp_path / "x.pt").exists()
 
 
-def test_installed_console_script(tmp_path):
-    """The ``hrlfd`` executable that ``pip install`` put on PATH (not ``python -m``), as a user's shell runs it."""
-    exe = shutil.which("hrlfd") or str(__import__("pathlib").Path(sys.executable).parent / "hrlfd")
-    res = subprocess.run([exe, "train", "maze", "k=0"], capture_output=True, text=True, timeout=120)
+def test_installed_console_script():
+    """The ``hrlfd`` executable that installing the package put beside this interpreter (``<venv>/bin/hrlfd``, not
+    ``python -m`` and not whichever ``hrlfd`` comes first on PATH), run as a user's shell runs it."""
+    bin_dir = Path(sys.executable).parent
+    exe = bin_dir / "hrlfd"
+    assert exe.is_file() and os.access(exe, os.X_OK), f"no executable console script at {exe}"
+    head = exe.read_text().splitlines()[:3]  # its interpreter is this environment's python
+    assert head[0].startswith("#!") and any(str(bin_dir / "python") in line for line in head), head
+    res = subprocess.run([str(exe), "train", "maze", "k=0"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and res.stderr.strip().splitlines() == ["hrlfd: error: k must be ≥ 1, got 0"]
-    res = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=120)
+    res = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and "train" in res.stdout and "demo" in res.stdout

@@ -53,9 +53,9 @@ def test_truncation_at_200_steps():
     env = MazeEnv((2,), seed=0)
     td = env.rollout(200, break_when_any_done=False)
     trunc = td["next", "truncated"].squeeze(-1)
-    term = td["next", "terminated"].squeeze(-1)
-    assert trunc[:, -1].all() or term.any()
-    assert not trunc[:, :-1].any()
+    assert not td["next", "terminated"].any()  # random walks that never reach G: both time out
+    assert trunc.nonzero().tolist() == [[0, 199], [1, 199]]
+    assert torch.equal(td["next", "done"].squeeze(-1), trunc)
 
 
 def test_random_action_noise_rate_and_seeding():

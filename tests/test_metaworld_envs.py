@@ -251,7 +251,7 @@ def test_expert_hand_targets_reproduce_the_scripted_experts_moves(task):
     phases = torch.unique((target - obs[:, 4:7]).round(decimals=4), dim=0)
     assert phases.shape[0] == 3, phases
     assert (target - obs[:, :3]).norm(dim=-1).max() > 0.1  # the targets are not the hand itself
-    with pytest.raises(HrlfdError):
+    with pytest.raises(HrlfdError, match="unknown Meta-World task 'reach'; expected one of"):
         expert_hand_targets("reach", obs)
 
 

@@ -16,11 +16,12 @@ def test_scaled_input_scales_and_offsets_the_goal():
     out = ScaledInput(_Cat(), torch.tensor([2.0, 2.0]), 2, goal_offset=True)(s, g, a)
     assert out.tolist() == [[2.0, 3.0, 1.0, -2.0, 9.0]]  # s/2, (g − s)/2, action untouched
     assert ScaledInput(_Cat(), 2.0, 1)(s, g).tolist() == [[2.0, 3.0, 6.0, 2.0]]
-    with pytest.raises(ValueError):
+    needs_both = r"goal_offset needs the \(observation, subgoal\) inputs to be scaled"
+    with pytest.raises(ValueError, match=needs_both):
         ScaledInput(_Cat(), 1.0, 1, goal_offset=True)
     # first=1: only the subgoal of (s, g, a) is divided (Meta-World's g/σ)
     assert ScaledInput(_Cat(), 2.0, 1, first=1)(s, g, a).tolist() == [[4.0, 6.0, 3.0, 1.0, 9.0]]
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=needs_both):
         ScaledInput(_Cat(), 1.0, 2, goal_offset=True, first=1)
 
 

@@ -227,13 +227,13 @@ def test_iqm_interval_drops_nan_points_and_rejects_bad_input() -> None:
     assert center[0] == pytest.approx(2.0)  # interpolated across the missing value
     center, _, _ = iqm_interval([(f, np.full(3, np.nan))], np.array([1.0]))
     assert np.isnan(center[0])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="iqm_interval needs at least one curve"):
         iqm_interval([], np.array([1.0]))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"frames and values differ in length: \(3,\) vs \(2,\)"):
         iqm_interval([(f, np.zeros(2))], np.array([1.0]))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"grid must be 1-D, got shape \(2, 2\)"):
         iqm_interval([(f, f)], np.zeros((2, 2)))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="need reps ≥ 1 and 0 < confidence < 1, got reps=0"):
         iqm_interval([(f, f)], f, reps=0)
 
 
@@ -251,7 +251,7 @@ def test_read_metrics_floats_and_nan(tmp_path: Path) -> None:
     empty = _write_run(tmp_path, "e", algo="rbrs", seed=0, demo=None, rows=[])
     m = read_metrics(empty)
     assert list(m) == HEADER and all(v.size == 0 for v in m.values())
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(FileNotFoundError, match=r"missing/metrics\.csv"):
         read_metrics(tmp_path / "missing")
 
 
@@ -263,7 +263,7 @@ def test_read_metrics_csv_reads_a_renamed_copy(tmp_path: Path) -> None:
     assert list(from_file) == list(from_dir) == HEADER
     for name in HEADER:
         np.testing.assert_array_equal(from_file[name], from_dir[name])
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(FileNotFoundError, match=r"missing\.csv"):
         read_metrics_csv(tmp_path / "missing.csv")
 
 
@@ -389,7 +389,7 @@ def test_curve_groups_default_title_one_seed_and_errors(tmp_path: Path, captured
     assert not (tmp_path / "b.png").exists() and not (tmp_path / "c.png").exists()
 
 
-def test_curves_from_csv_script(runs: list[Path], tmp_path: Path, captured: list) -> None:
+def test_curves_from_csv_script(runs: list[Path], tmp_path: Path, captured: list, capsys) -> None:
     """benchmarks/curves_from_csv.py on renamed copies draws what plot_learning_curves draws from the runs."""
     import importlib.util
 
@@ -412,8 +412,13 @@ def test_curves_from_csv_script(runs: list[Path], tmp_path: Path, captured: list
     assert texts == [t.get_text() for t in from_dirs.get_legend().get_texts()]
     for a, b in zip(from_csv.collections, from_dirs.collections, strict=True):
         np.testing.assert_array_equal(a.get_paths()[0].vertices, b.get_paths()[0].vertices)
-    with pytest.raises(SystemExit):
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as stop:
         script.main(["--out", str(tmp_path / "x.png"), "--group", f"none={rows}/nothing*.csv"])
+    assert (
+        stop.value.code == 2
+        and f"--group none={rows}/nothing*.csv: no file matches" in capsys.readouterr().err
+    )
     with pytest.raises(ValueError, match="no_such_metric"):
         script.main(
             ["--out", str(tmp_path / "x.png"), "--metric", "no_such_metric", "--group", f"a={rows}/*.csv"]

@@ -178,7 +178,7 @@ def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(ckpt.torch, "save", broken)
-    with pytest.raises(OSError):
+    with pytest.raises(OSError, match="disk full"):
         ckpt.save_checkpoint(tmp_path, {"frames": 2}, {"rb": _buffer(2)})
     monkeypatch.undo()
     assert ckpt.load_checkpoint(tmp_path)["frames"] == 1  # the previous checkpoint survived
@@ -283,15 +283,34 @@ def test_wandb_resumes_the_same_run_id(tmp_path, monkeypatch):
 
 
 def test_multiprocess_collector_run_resumes_without_gaps(tmp_path, reference):
-    """With worker processes the in-flight episodes restart on resume (not bit-exact), but no row is lost."""
+    """With worker processes the in-flight episodes restart on resume (not bit-exact), but no row is lost or
+    doubled, the rows written before the stop stay as they were, every later row logs what the uninterrupted
+    run's row at that frame logs (each metric, finite where that one is; the episode returns where episodes
+    ended), and the run's clock goes on."""
     run_dir = tmp_path / "run"
     with pytest.MonkeyPatch.context() as m:
         _stop_at(m, 1200)
         assert train(run_dir, "num_workers=1") == 130
+    before = rows(run_dir, drop=())
+    assert [int(r["frames"]) for r in before] == [880]
     assert main(["train", "--resume", str(run_dir)]) == 0
-    frames = [int(r["frames"]) for r in rows(run_dir)]
-    assert frames == [int(r["frames"]) for r in rows(reference)]
-    assert ckpt.load_checkpoint(run_dir)["phase"] == "done"
+    got, ref = rows(run_dir, drop=()), rows(reference, drop=())
+    assert [int(r["frames"]) for r in got] == [int(r["frames"]) for r in ref]
+    for b, g in zip(before, got):  # (the header gains the columns first logged after the stop)
+        assert {k: g[k] for k in b} == b and not any(g[k] for k in g.keys() - b.keys())
+    assert list(got[0]) == list(ref[0])  # the same columns, in the same order
+    for g, r in zip(got, ref):  # train_reward: where an episode ended, and the restart moved the ends
+        filled = [[k for k, v in row.items() if v and k != "train_reward"] for row in (g, r)]
+        assert filled[0] == filled[1], g["frames"]
+        for k, v in g.items():
+            if v and math.isfinite(float(r[k])):
+                assert math.isfinite(float(v)), (g["frames"], k, v)
+        assert 0.0 <= float(g["eval_success"]) <= 1.0 and -20 <= float(g["eval_reward"]) <= 5.8
+    assert math.isfinite(float(got[-1]["train_reward"]))  # the restarted episodes end and are logged
+    wall = [float(r["wall_s"]) for r in got]
+    assert wall == sorted(wall) and len(set(wall)) == len(wall)  # continued from the checkpoint's wall_s
+    state = ckpt.load_checkpoint(run_dir)
+    assert state["phase"] == "done" and state["frames"] == 2400
 
 
 def test_numerics_checks_name_the_term():

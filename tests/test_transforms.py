@@ -6,9 +6,9 @@ from hrlfd.envs.maze import MazeEnv
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
 
-def _env(batch=(4,), k=5, relative=False, seed=0):
+def _env(batch=(4,), k=5, relative=False, seed=0, max_steps=200):
     return TransformedEnv(
-        MazeEnv(batch, seed=seed),
+        MazeEnv(batch, seed=seed, max_steps=max_steps),
         Compose(
             SubgoalTransition(k, 2, relative=relative),
             IntrinsicReward("distance" if relative else "reached", 2, relative=relative),
@@ -53,13 +53,16 @@ def test_absolute_subgoal_is_held_and_reached_reward():
 
 def test_replan_every_k_steps_and_at_episode_start():
     td = _env(batch=(2,), k=5).rollout(23, _Subgoals(), break_when_any_done=False)
-    replan = td["replan"].squeeze(-1)
-    done = td["next", "done"].squeeze(-1)
-    assert replan[:, 0].all()
+    assert not td["next", "done"].any()  # one episode: every k steps from its start
     for b in range(2):
-        if not done[b].any():
-            assert replan[b].nonzero().squeeze(-1).tolist() == [0, 5, 10, 15, 20]
+        assert td["replan"][b].squeeze(-1).nonzero().squeeze(-1).tolist() == [0, 5, 10, 15, 20]
     assert td["subgoal_step"].max() == 4
+    # 8-step episodes (time-outs at steps 7 and 15): the count restarts with each episode, mid-segment
+    td = _env(batch=(2,), k=5, max_steps=8).rollout(23, _Subgoals(), break_when_any_done=False)
+    for b in range(2):
+        assert td["next", "done"][b].squeeze(-1).nonzero().squeeze(-1).tolist() == [7, 15]
+        assert td["replan"][b].squeeze(-1).nonzero().squeeze(-1).tolist() == [0, 5, 8, 13, 16, 21]
+        assert td["subgoal_step"][b, [7, 8, 12, 13]].squeeze(-1).tolist() == [2, 0, 4, 0]
 
 
 def test_partial_reset_keeps_other_envs_counters():
@@ -78,8 +81,11 @@ def test_partial_reset_keeps_other_envs_counters():
 
 def test_segment_aggregates_k_steps():
     k = 5
-    td = _env(batch=(3,), k=k).rollout(60, _Subgoals(), break_when_any_done=False)
+    # 13-step episodes: segments of 5, 5 and 3 steps (the last one cut by the time-out)
+    td = _env(batch=(3,), k=k, max_steps=13).rollout(60, _Subgoals(), break_when_any_done=False)
     ends = td["next", "replan"].squeeze(-1)
+    lengths = td["next", "segment", "length"][ends].reshape(-1).tolist()
+    assert sorted(set(lengths)) == [3, k] and lengths.count(3) == 3 * 4  # four time-outs in each env
     for b in range(3):
         for t in ends[b].nonzero().squeeze(-1).tolist():
             seg = td["next", "segment"][b, t]
@@ -97,8 +103,8 @@ def test_segment_aggregates_k_steps():
 def test_invalid_arguments():
     import pytest
 
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="k must be ≥ 1, got 0"):
         SubgoalTransition(0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="unknown intrinsic reward kind 'nope'"):
         IntrinsicReward("nope")
     _ = TensorDict
