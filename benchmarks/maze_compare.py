@@ -1,10 +1,10 @@
 """Maze benchmark: named configurations × seeds → frames-to-5.5, final reward, stability, steps, speed.
 
-Each configuration is a named list of ``key=value`` overrides of ``hrlfd train maze``; each (configuration, seed)
-is one real training run in a subprocess (one core each; ``--jobs`` in parallel), written to
-``<out>/runs/<name>-s<seed>``. Runs are resumable: a run whose directory has ``curve.png`` is finished and
-skipped, one with a ``checkpoint/`` but no ``curve.png`` is continued (``hrlfd train --resume``), any other is
-started afresh. The script asserts nothing: it measures, from each run's ``metrics.csv``,
+A preset of ``hrlfd sweep``: each configuration is a named list of ``key=value`` overrides of ``hrlfd train
+maze``; each (configuration, seed) is one trial of a Ray Tune sweep (one core each, ``--jobs`` at a time; the sweep
+in ``<out>/sweeps/<time>``), its run in ``<out>/runs/<name>-s<seed>``, shared by every invocation with that
+``--out``. Runs are resumable: a finished run is reported and not rerun, an unfinished one continues from its
+checkpoint (``hrlfd train --resume``), any other is started afresh (:mod:`hrlfd.sweep.trial`). The script asserts nothing: it measures, from each run's ``metrics.csv``,
 
 * frames to the first evaluation with ``eval_reward ≥ 5.5``: the median over seeds with an unreached seed
   counted as +∞ (so "∞" when half the seeds or more never got there), how many seeds reached it, and the IQM
@@ -48,16 +48,14 @@ import os
 import re
 import shutil
 import statistics
-import subprocess
-import sys
 import time
-import warnings
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from hrlfd.sweep import stats
+from hrlfd.sweep.stats import final_value, frames_per_second, iqm_interval, median_inf, seeds_label
+from hrlfd.sweep.stats import json_safe as _json_num
 
 THRESHOLD = 5.5  # the Maze's return is 5.8 at the goal
 STABLE_LEVEL = 5.0
@@ -161,12 +159,14 @@ def select_configs(configs: Mapping[str, list[str]], only: Sequence[str] | None)
 
 
 def safe_name(name: str) -> str:
-    """A configuration name as a directory name: whitespace (and path separators) become ``_``."""
-    return re.sub(r"[\s/\\]+", "_", name.strip())
+    """A configuration name as a directory name, as a sweep names its trials (:func:`hrlfd.sweep.grid.safe_name`)."""
+    from hrlfd.sweep.grid import safe_name as sweep_safe_name
+
+    return sweep_safe_name(name)
 
 
 def run_dir_for(out: Path, name: str, seed: int) -> Path:
-    return out / "runs" / f"{safe_name(name)}-s{seed}"
+    return out / "runs" / safe_name(f"{name}-s{seed}")
 
 
 def demo_quality(overrides: Sequence[str]) -> int | None:
@@ -189,85 +189,39 @@ def parse_seeds(items: Sequence[str]) -> list[int]:
     return list(dict.fromkeys(seeds))
 
 
-def seeds_label(seeds: Sequence[int]) -> str:
-    """``[0, 1, 2, 3, 4]`` → ``"0–4"``, ``[0, 2, 3, 4, 7]`` → ``"0, 2–4, 7"``."""
-    s = sorted(set(seeds))
-    parts, i = [], 0
-    while i < len(s):
-        j = i
-        while j + 1 < len(s) and s[j + 1] == s[j] + 1:
-            j += 1
-        parts.append(f"{s[i]}" if i == j else f"{s[i]}–{s[j]}")
-        i = j + 1
-    return ", ".join(parts)
-
-
 # ---------------------------------------------------------------------------------------------------- running
 def run_state(run_dir: Path) -> str:
-    """``"done"`` (``curve.png`` written at the end), ``"resume"`` (a ``checkpoint/`` but no ``curve.png``) or
-    ``"fresh"``."""
-    if (run_dir / "curve.png").is_file():
-        return "done"
-    if (run_dir / "checkpoint").is_dir() or (run_dir / "checkpoint.old").is_dir():
-        return "resume"
-    return "fresh"
+    """``"done"``, ``"resume"`` or ``"fresh"``, as a sweep trial decides (:func:`hrlfd.sweep.trial.run_state`)."""
+    from hrlfd.sweep.trial import run_state as trial_state
+
+    return trial_state(run_dir)
 
 
-def train_command(
-    overrides: Sequence[str], seed: int, frames: int, run_dir: Path, extra: Sequence[str]
-) -> list[str]:
-    return [
-        sys.executable,
-        "-m",
-        "hrlfd.cli",
-        "train",
-        "maze",
-        *overrides,
-        f"seed={seed}",
-        f"frames={frames}",
-        "logger=none",
-        "progress=false",
-        f"run_dir={run_dir}",
-        *extra,
-    ]
+def run_configs(
+    out: Path,
+    configs: Mapping[str, Sequence[str]],
+    seeds: Sequence[int],
+    frames: int,
+    extra: Sequence[str],
+    jobs: int,
+) -> None:
+    """Every (configuration, seed) as a trial of one ``hrlfd sweep`` (Ray Tune, ``jobs`` at a time), its run in
+    ``<out>/runs``."""
+    from hrlfd.sweep import create_sweep, make_trials, run_sweep
 
-
-def resume_command(run_dir: Path, frames: int) -> list[str]:
-    """Continue from the checkpoint with the run's saved config, on to ``frames`` (the CLI takes no other
-    override for a resumed run)."""
-    return [sys.executable, "-m", "hrlfd.cli", "train", "--resume", str(run_dir), f"frames={frames}"]
-
-
-def run_one(
-    out: Path, name: str, overrides: Sequence[str], seed: int, frames: int, extra: Sequence[str]
-) -> Path:
-    run_dir = run_dir_for(out, name, seed)
-    state = run_state(run_dir)
-    if state == "done":
-        return run_dir
-    if state == "resume":
-        cmd = resume_command(run_dir, frames)
-    else:
-        if run_dir.exists():  # a start that died before its first checkpoint
-            shutil.rmtree(run_dir)
-        cmd = train_command(overrides, seed, frames, run_dir, extra)
-    t = time.perf_counter()
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    print(f"{run_dir.name} ({state}): exit {res.returncode} in {time.perf_counter() - t:.0f} s", flush=True)
-    if res.returncode != 0:
-        print(res.stderr[-2000:], file=sys.stderr)
-    return run_dir
+    grid = [f"seed={','.join(map(str, seeds))}", f"frames={frames}", "logger=none", *extra]
+    trials = make_trials("maze", grid, configs)
+    sweep_dir = create_sweep(
+        out / "sweeps" / time.strftime("%Y%m%d-%H%M%S"), trials, jobs, runs_dir=out / "runs"
+    )
+    statuses = run_sweep(sweep_dir, max_concurrent=jobs)
+    for name, status in statuses.items():
+        print(f"{name}: {status}", flush=True)
 
 
 # ------------------------------------------------------------------------------------------------- statistics
 def _f(row: Row, key: str) -> float:
-    value = row.get(key)
-    if value is None:
-        return math.nan
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return math.nan
+    return stats.value(row, key)
 
 
 def read_rows(run_dir: Path, until: int | None = None) -> list[dict[str, float]]:
@@ -280,47 +234,7 @@ def read_rows(run_dir: Path, until: int | None = None) -> list[dict[str, float]]
 
 def frames_to_threshold(rows: Sequence[Row], threshold: float = THRESHOLD) -> float:
     """Frames of the first evaluation with ``eval_reward ≥ threshold``; NaN if none reached it."""
-    for r in rows:
-        if _f(r, "eval_reward") >= threshold:
-            return _f(r, "frames")
-    return math.nan
-
-
-def median_inf(xs: Sequence[float]) -> float:
-    """Median with NaN (not reached) counted as +∞; NaN for no values."""
-    if len(xs) == 0:
-        return math.nan
-    return float(statistics.median([math.inf if math.isnan(x) else float(x) for x in xs]))
-
-
-def iqm_interval(values: Sequence[float], reps: int = 2000, seed: int = 0) -> tuple[float, float, float]:
-    """``(IQM, lo, hi)``: the interquartile mean (25 % trimmed mean) of ``values`` and its 95 % stratified-
-    bootstrap percentile interval (``rliable``, ``reps`` resamples, seeded by ``seed``).
-
-    rliable 1.2's ``StratifiedBootstrap`` draws its resample indices from NumPy's global generator, not from the
-    ``random_state`` it is given, so the global generator is seeded for the call (and its state restored after)
-    to make the interval reproducible. Non-finite values are dropped; NaNs for none left.
-    """
-    from rliable import library as rly
-    from rliable import metrics
-
-    x = np.asarray([v for v in values if math.isfinite(v)], dtype=np.float64)
-    if x.size == 0:
-        return math.nan, math.nan, math.nan
-    saved = np.random.get_state()
-    np.random.seed(seed)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)  # arch: random_state → generator
-            point, interval = rly.get_interval_estimates(
-                {"x": x[:, None]},  # (runs, tasks = 1)
-                lambda s: np.array([metrics.aggregate_iqm(s)]),
-                reps=reps,
-                random_state=np.random.RandomState(seed),
-            )
-    finally:
-        np.random.set_state(saved)
-    return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
+    return stats.frames_to_target(rows, "eval_reward", threshold)
 
 
 def stability(
@@ -328,26 +242,7 @@ def stability(
 ) -> float:
     """Share of the evaluations after the first ``eval_reward ≥ threshold`` (up to ``until`` frames) with
     ``eval_reward ≥ level``; NaN if the threshold was never reached or no evaluation follows it."""
-    hit = next((i for i, r in enumerate(rows) if _f(r, "eval_reward") >= threshold), None)
-    if hit is None:
-        return math.nan
-    later = [_f(r, "eval_reward") for r in rows[hit + 1 :] if _f(r, "frames") <= until]
-    if not later:
-        return math.nan
-    return sum(v >= level for v in later) / len(later)
-
-
-def final_value(rows: Sequence[Row], key: str) -> float:
-    """``key`` at the last evaluation (NaN if absent or empty there)."""
-    return _f(rows[-1], key) if rows else math.nan
-
-
-def frames_per_second(rows: Sequence[Row]) -> float:
-    """frames / wall_s at the last evaluation."""
-    if not rows:
-        return math.nan
-    wall = _f(rows[-1], "wall_s")
-    return _f(rows[-1], "frames") / wall if wall > 0 else math.nan
+    return stats.stability(rows, "eval_reward", threshold, level, until)
 
 
 def summarize_config(
@@ -417,17 +312,6 @@ def markdown_table(rows: Sequence[str]) -> str:
         "demo steps | frames/s (median) |"
     )
     return "\n".join([head, "|---" * 10 + "|", *rows])
-
-
-def _json_num(x: Any) -> Any:
-    """JSON has no ∞/NaN: +∞ → ``"inf"``, NaN → null; containers recursively."""
-    if isinstance(x, dict):
-        return {str(k): _json_num(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_num(v) for v in x]
-    if isinstance(x, float):
-        return None if math.isnan(x) else "inf" if math.isinf(x) else x
-    return x
 
 
 def demo_steps(quality: int | None) -> str:
@@ -509,11 +393,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     except ValueError as e:
         p.error(str(e))
     jobs = [(name, overrides, s) for name, overrides in configs.items() for s in seeds]
-    if a.summary_only:
-        dirs = [run_dir_for(a.out, name, s) for name, _, s in jobs]
-    else:
-        with ThreadPoolExecutor(a.jobs) as pool:
-            dirs = list(pool.map(lambda j: run_one(a.out, *j, a.frames, extra), jobs))
+    if not a.summary_only:
+        run_configs(a.out, configs, seeds, a.frames, extra, a.jobs)
+    dirs = [run_dir_for(a.out, name, s) for name, _, s in jobs]
 
     runs: dict[str, dict[int, list[dict[str, float]]]] = {name: {} for name in configs}
     run_dirs: dict[str, dict[int, Path]] = {name: {} for name in configs}

@@ -8,11 +8,10 @@ and the demo's measured success rate and mean steps to success. It asserts nothi
 
     python benchmarks/metaworld_learn.py --tasks drawer_open door_open --seeds 0 1 2 --frames 12500 --quality 3
 
-With ``--jobs 1`` (the default) runs go one after the other in this process (a run trains on one core); with
-``--jobs N`` each task × seed is its own ``metaworld_learn.py`` process, N at a time, logging to
-``--out/<run>.log``; SIGINT/SIGTERM reach every run. A finished run is not redone, and an interrupted one (SIGTERM
-saves a checkpoint) continues from its latest checkpoint when the same command is run again. The wall time in the
-table is this invocation's. Under the table, per task: the median over seeds of the frames to the target success
+A preset of ``hrlfd sweep``: every task × seed is one trial of a Ray Tune sweep (``--out/sweeps/<time>``), ``--jobs``
+at a time on one core each, its run in ``--out/runs/<run>`` and its log in the sweep's ``logs/``. A finished run is
+not redone, and an interrupted one (Ctrl-C or SIGTERM stops the sweep; each run saves a checkpoint) continues from
+its latest checkpoint when the same command is run again. The wall time in the table is the run's own. Under the table, per task: the median over seeds of the frames to the target success
 rate (drawer ≥ 90 %, door ≥ 80 %), a seed that never reached it counting as ∞.
 
     python benchmarks/metaworld_learn.py --tasks drawer_open door_open --seeds 0 1 2 --frames 300000 --quality 1 \
@@ -24,15 +23,11 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import signal
-import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import torch
-from maze_compare import median_inf  # the sibling benchmark's median with unreached seeds as ∞
+from hrlfd.sweep.stats import median_inf
 
 TARGET = {"drawer_open": 0.9, "door_open": 0.8}  # target success rates
 
@@ -53,43 +48,51 @@ def demo_file(out: Path, task: str, seed: int, args: argparse.Namespace) -> Path
     return out / "demos" / f"{task}_q{args.quality}_s{seed}.pt"
 
 
-def run_one(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[str, object]:
-    from hrlfd.cli import resume_training
+def trial_for(out: Path, task: str, seed: int, args: argparse.Namespace):
+    """The sweep trial of ``task`` × ``seed``, its noisy-expert demo made first (seeded by the run's seed)."""
     from hrlfd.data.demo import save_demo
-    from hrlfd.data.metaworld_demos import make_demo, register_metaworld_validators
-    from hrlfd.registry import build_config, recipe_module
+    from hrlfd.data.metaworld_demos import make_demo
+    from hrlfd.sweep import Trial
 
-    module = recipe_module(task)
-    run_dir = out / "runs" / run_name(task, seed, args)
-    demo_path = demo_file(out, task, seed, args)
+    demo_path = demo_file(out, task, seed, args).resolve()
     if not demo_path.is_file():
         save_demo(make_demo(task, args.quality, seed), demo_path)
-    register_metaworld_validators()
-    t0 = time.perf_counter()
-    finished = (run_dir / "curve.png").is_file()  # written when a run finishes
-    if not finished and (run_dir / "config.yaml").is_file():  # interrupted: on from its latest checkpoint
-        resume_training(run_dir)
-    elif not finished:
-        overrides = [
-            f"algo={args.algo}",
-            f"demo={demo_path}",
-            f"seed={seed}",
-            f"frames={args.frames}",
-            f"protocol={args.protocol}",
-            f"eval_episodes={args.eval_episodes}",
-            "logger=csv",
-            "progress=false",
-            "device=cpu",
-            f"run_dir={run_dir}",
-            *args.extra,
-        ]
-        if args.eval_every:
-            overrides.append(f"eval_every={args.eval_every}")
-        module.train(build_config(task, overrides))
-    return result(out, task, seed, args, time.perf_counter() - t0)
+    overrides = [
+        f"algo={args.algo}",
+        f"demo={demo_path}",
+        f"seed={seed}",
+        f"frames={args.frames}",
+        f"protocol={args.protocol}",
+        f"eval_episodes={args.eval_episodes}",
+        "logger=csv",
+        "device=cpu",
+        *([f"eval_every={args.eval_every}"] if args.eval_every else []),
+        *args.extra,
+    ]
+    return Trial(run_name(task, seed, args), task, tuple(overrides))
 
 
-def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: float) -> dict[str, object]:
+def run_all(args: argparse.Namespace) -> list[dict[str, object]]:
+    """Every task × seed as one ``hrlfd sweep`` (``args.jobs`` at a time); RuntimeError naming failed runs."""
+    from hrlfd.registry import build_config
+    from hrlfd.sweep import create_sweep, run_sweep
+
+    trials = [trial_for(args.out, task, seed, args) for task in args.tasks for seed in args.seeds]
+    for t in trials:
+        build_config(t.recipe, list(t.overrides))
+    sweep_dir = create_sweep(
+        args.out / "sweeps" / time.strftime("%Y%m%d-%H%M%S"), trials, args.jobs, runs_dir=args.out / "runs"
+    )
+    statuses = run_sweep(sweep_dir, max_concurrent=args.jobs)
+    failed = [name for name, status in statuses.items() if status != "TERMINATED"]
+    if failed:
+        raise RuntimeError(
+            f"{', '.join(failed)} did not finish (logs: {sweep_dir / 'logs'}); the same command continues them"
+        )
+    return [result(args.out, task, seed, args) for task in args.tasks for seed in args.seeds]
+
+
+def result(out: Path, task: str, seed: int, args: argparse.Namespace) -> dict[str, object]:
     """One table row from the run's ``metrics.csv`` and its demo's metadata."""
     from hrlfd.data.demo import load_demo
     from hrlfd.data.metaworld_demos import register_metaworld_validators
@@ -120,57 +123,11 @@ def result(out: Path, task: str, seed: int, args: argparse.Namespace, wall: floa
         "best_success": float(best["eval_success"]) if best else math.nan,
         "best_success_steps": best_steps,
         "final_success": float(rows[-1]["eval_success"]) if rows else math.nan,
-        "wall_s": round(wall, 1),
+        "wall_s": round(float(rows[-1]["wall_s"]), 1) if rows else math.nan,
         "demo_success_rate": meta["success_rate"],
         "demo_mean_steps": meta["mean_success_steps"],
         "demo_steps": meta["steps"],
     }
-
-
-def run_parallel(args: argparse.Namespace) -> list[dict[str, object]]:
-    """Every task × seed as ``metaworld_learn.py --jobs 1`` in a subprocess, ``args.jobs`` at a time; SIGINT/SIGTERM
-    are passed on to the running ones (each checkpoints) and then raise ``KeyboardInterrupt`` here; a run that fails
-    otherwise raises ``RuntimeError`` once all have ended."""
-    args.out.mkdir(parents=True, exist_ok=True)
-    live: dict[int, subprocess.Popen] = {}
-    stopping = []
-
-    def stop(signum, _frame) -> None:
-        stopping.append(signum)
-        for proc in list(live.values()):
-            proc.send_signal(signal.SIGTERM)
-
-    def one(task: str, seed: int) -> tuple[int, float]:
-        if stopping:
-            return 130, 0.0
-        cmd = [sys.executable, __file__, "--tasks", task, "--seeds", str(seed), "--jobs", "1"]
-        cmd += ["--frames", str(args.frames), "--quality", str(args.quality), "--algo", args.algo]
-        cmd += ["--protocol", args.protocol, "--eval-every", str(args.eval_every)]
-        cmd += ["--eval-episodes", str(args.eval_episodes), "--out", str(args.out), *args.extra]
-        t0 = time.perf_counter()
-        with open(args.out / f"{run_name(task, seed, args)}.log", "a") as log:
-            proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-            live[proc.pid] = proc
-            if stopping:  # the signal came while this one was starting
-                proc.send_signal(signal.SIGTERM)
-            code = proc.wait()
-            del live[proc.pid]
-        return code, time.perf_counter() - t0
-
-    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        jobs = [(task, seed) for task in args.tasks for seed in args.seeds]
-        with ThreadPoolExecutor(args.jobs) as pool:
-            done = list(pool.map(lambda j: one(*j), jobs))
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-    if stopping:
-        raise KeyboardInterrupt(signal.Signals(stopping[0]).name)
-    failed = [f"{run_name(*j, args)} (exit {code})" for j, (code, _) in zip(jobs, done) if code != 0]
-    if failed:
-        raise RuntimeError(f"{', '.join(failed)}; see their logs in {args.out}")
-    return [result(args.out, *j, args, wall) for j, (_, wall) in zip(jobs, done)]
 
 
 def medians(results: list[dict[str, object]]) -> str:
@@ -212,20 +169,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-every", type=int, default=0, help="0: the protocol's")
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--out", type=Path, default=Path("bench_metaworld"))
-    p.add_argument("--jobs", type=int, default=1, help="runs in parallel processes, one core each")
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time (sweep trials), one core each")
     p.add_argument("extra", nargs="*", help="more recipe overrides, key=value")
     args = p.parse_args(argv)
     if args.jobs < 1:
         p.error(f"--jobs must be ≥ 1, got {args.jobs}")
-    torch.set_num_threads(1)
     try:
-        if args.jobs > 1:
-            results = run_parallel(args)
-        else:
-            results = [run_one(args.out, task, seed, args) for task in args.tasks for seed in args.seeds]
-    except KeyboardInterrupt as e:  # SIGINT/SIGTERM: the run saved a checkpoint; this command continues it
-        print(f"metaworld_learn: interrupted: {e}; run the same command again to continue", file=sys.stderr)
-        return 130
+        results = run_all(args)
     except RuntimeError as e:
         print(f"metaworld_learn: failed: {e}", file=sys.stderr)
         return 1

@@ -171,14 +171,3 @@ def test_generated_config_set_matches_the_old_mode():
         "rbrs q3": ["algo=rbrs", "demo=maze_q3"],
         "rbrs q4": ["algo=rbrs", "demo=maze_q4"],
     }
-
-
-def test_run_state(tmp_path):
-    d = tmp_path / "run"
-    assert mc.run_state(d) == "fresh"
-    (d / "checkpoint").mkdir(parents=True)
-    assert mc.run_state(d) == "resume"
-    (d / "curve.png").write_bytes(b"")
-    assert mc.run_state(d) == "done"
-    cmd = mc.resume_command(d, 5000)
-    assert cmd[-3:] == ["--resume", str(d), "frames=5000"]

@@ -15,6 +15,7 @@ device: auto
 logger: wandb
 wandb_mode: offline
 project: hrlfd
+wandb_group: null
 run_dir: null
 progress: true
 threads: 1

@@ -1,4 +1,4 @@
-"""``hrlfd`` command line: train, eval, plot, demo.
+"""``hrlfd`` command line: train, config, eval, plot, demo, sweep, report.
 
 Bad input (unknown recipe, variant or key, impossible hyper-parameter, malformed demo) prints one line
 ``hrlfd: error: …`` and exits with code 2, before any run directory is created. A run stopped by a non-finite
@@ -317,6 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("demo")
     sh.add_argument("--png", default=None)
     d.set_defaults(fn=cmd_demo)
+    from hrlfd.sweep.cli import add_parsers
+
+    add_parsers(sub)
     return p
 
 

@@ -199,6 +199,7 @@ class RunConfig:
         _, "W&B mode: offline (no account or network) | online", choices=("offline", "online")
     )
     project: str = knob(_, "W&B project")
+    wandb_group: str | None = knob(_, "W&B group of the run (null: none; hrlfd sweep sets its sweep's name)")
     run_dir: str | None = knob(_, "run directory (null: runs/<recipe>-<algo>-s<seed>-<time>-<pid>)")
     progress: bool = knob(_, "show a progress bar")
     threads: int = knob(_, "torch threads of the training process", "at_least_one")

@@ -83,6 +83,7 @@ class RunLogger:
         backend: str = "wandb",
         *,
         project: str = "hrlfd",
+        group: str | None = None,
         exp_name: str = "run",
         config: dict[str, Any] | None = None,
         wandb_mode: str = "offline",
@@ -112,6 +113,7 @@ class RunLogger:
                     save_dir=str(self.run_dir),
                     id=wandb_id,
                     project=project,
+                    group=group,
                     config=config or {},
                     log_env_packages=False,
                 )

@@ -83,6 +83,7 @@ def launch(recipe_cls: type[Recipe], cfg: Any, resume: bool, load_demo, demo_sou
             run_dir,
             cfg.logger,
             project=cfg.project,
+            group=cfg.wandb_group,
             exp_name=run_dir.name,
             config=dataclasses.asdict(cfg),
             wandb_mode=cfg.wandb_mode,

@@ -1,0 +1,153 @@
+"""One sweep trial as a Ray Tune function trainable: ``hrlfd train`` in a child process, its evaluations reported
+to Tune as they land in ``metrics.csv``.
+
+The run directory is the trial's checkpoint (Tune keeps none of its own): a finished run is reported and not
+rerun, an unfinished one continues with ``hrlfd train --resume`` from its latest checkpoint (exactly, so its
+``metrics.csv`` equals an uninterrupted run's), and a directory left without a saved config starts afresh. The
+child dies with its Ray worker (``PR_SET_PDEATHSIG``: SIGTERM, which makes it checkpoint and stop). A child
+process rather than the Tune worker itself, because a run installs signal handlers (the main thread's only, and
+Tune runs a function trainable in a thread) and sets its process's threads and allocator.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from hrlfd.sweep.grid import Trial
+
+POLL_S = 2.0
+
+
+def run_state(run_dir: Path) -> str:
+    """``"done"`` (``curve.png`` written at the end and the saved frames reached), ``"resume"`` (a saved config)
+    or ``"fresh"``."""
+    if (run_dir / "config.yaml").is_file():
+        if (run_dir / "curve.png").is_file():
+            from hrlfd.run.directory import load_config
+
+            frames = load_config(run_dir).get("frames")
+            rows = read_rows(run_dir / "metrics.csv")
+            if rows and isinstance(frames, int) and rows[-1]["frames"] >= frames:
+                return "done"
+        return "resume"
+    return "fresh"
+
+
+def trial_command(trial: Trial, run_dir: Path, group: str, state: str) -> list[str]:
+    """The ``hrlfd train`` command line of the trial in ``state`` (``"resume"`` or ``"fresh"``)."""
+    base = [sys.executable, "-m", "hrlfd.cli", "train"]
+    if state == "resume":  # the saved config, run on to the trial's frames (extending a shorter finished run)
+        frames = [o for o in trial.overrides if o.split("=", 1)[0] == "frames"]
+        return [*base, "--resume", str(run_dir), *frames[-1:]]
+    return [
+        *base,
+        trial.recipe,
+        *trial.overrides,
+        "progress=false",
+        f"wandb_group={group}",
+        f"run_dir={run_dir}",
+    ]
+
+
+def read_rows(path: Path) -> list[dict[str, float]]:
+    """Complete rows of a ``metrics.csv`` as floats (NaN for empty cells); a half-written last line is left out."""
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        return []
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]
+    rows = []
+    for r in csv.DictReader(lines):
+        row = {k: _float(v) for k, v in r.items() if k is not None}
+        if math.isfinite(row.get("frames", math.nan)):
+            rows.append(row)
+    return rows
+
+
+def _float(value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def new_rows(path: Path, after: float) -> Iterator[dict[str, float]]:
+    """The rows of ``path`` past ``after`` frames."""
+    yield from (r for r in read_rows(path) if r["frames"] > after)
+
+
+def _die_with_parent() -> None:
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+def child_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("WANDB_MODE", "offline")
+    env.setdefault("WANDB_SILENT", "true")
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env[var] = "1"
+    return env
+
+
+def run_trial(config: dict[str, Any]) -> None:
+    """The Tune trainable. ``config``: ``trial`` (:meth:`Trial.as_dict`), ``sweep_dir``, ``runs_dir``, ``group``.
+
+    Reports every row of the run's ``metrics.csv`` once, in order, with ``frames`` as Tune's progress; raises
+    when ``hrlfd train`` fails, so Tune marks the trial errored (``hrlfd sweep --resume`` continues it)."""
+    from ray import tune
+
+    trial = Trial.from_dict(config["trial"])
+    sweep_dir = Path(config["sweep_dir"])
+    run_dir = Path(config["runs_dir"]) / trial.name
+    log = sweep_dir / "logs" / f"{trial.name}.log"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    state = run_state(run_dir)
+    reported = -math.inf
+
+    def report_new() -> None:
+        nonlocal reported
+        for row in new_rows(run_dir / "metrics.csv", reported):
+            tune.report({k: v for k, v in row.items() if math.isfinite(v)})
+            reported = row["frames"]
+
+    if state == "done":
+        report_new()
+        return
+    if state == "fresh" and run_dir.exists():  # a start that died before it saved its config
+        shutil.rmtree(run_dir)
+    cmd = trial_command(trial, run_dir, config["group"], state)
+    with log.open("a") as out:
+        out.write(f"# {time.strftime('%Y-%m-%dT%H:%M:%S')} {state}: {' '.join(cmd)}\n")
+        out.flush()
+        proc = subprocess.Popen(
+            cmd, stdout=out, stderr=subprocess.STDOUT, env=child_env(), preexec_fn=_die_with_parent
+        )
+        try:
+            while proc.poll() is None:
+                time.sleep(POLL_S)
+                report_new()
+        finally:
+            if proc.poll() is None:  # Tune stopped this trial: let the run checkpoint, then stop
+                proc.send_signal(signal.SIGTERM)
+                proc.wait()
+    report_new()
+    if proc.returncode != 0:
+        raise RuntimeError(f"hrlfd train exited with code {proc.returncode} (log: {log})")
+
+
+__all__ = ["read_rows", "run_state", "run_trial", "trial_command"]

@@ -1,0 +1,83 @@
+"""A real sweep on a local Ray: killed with SIGKILL mid-way, ``hrlfd sweep --resume`` reruns nothing that
+finished, continues the unfinished trial from its checkpoint, and every trial's ``metrics.csv`` equals a plain
+``hrlfd train`` run's on every column but ``wall_s``."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from tests.conftest import TINY_MAZE
+
+RUN = [o for o in TINY_MAZE if not o.startswith(("frames=", "progress="))]
+FRAMES = 4000
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+def _sweep(*argv: str) -> subprocess.Popen:
+    env = dict(os.environ, WANDB_MODE="offline", OMP_NUM_THREADS="1")
+    return subprocess.Popen(
+        [sys.executable, "-m", "hrlfd.cli", "sweep", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+
+
+def _alive(pattern: str) -> bool:
+    out = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
+    return bool(out.stdout.strip())
+
+
+def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path):
+    from hrlfd.cli import main
+
+    sweep = tmp_path / "sw"
+    grid = ["seed=0,1", "algo=hrac", f"frames={FRAMES}", *RUN, "logger=csv", "checkpoint_every=800"]
+    proc = _sweep("maze", *grid, "max_concurrent=1", "--dir", str(sweep))
+    first, second = sweep / "runs" / "s0", sweep / "runs" / "s1"
+    deadline = time.monotonic() + 600
+    while not ((first / "curve.png").is_file() and len(rows_or_empty(second / "metrics.csv")) >= 1):
+        assert proc.poll() is None, proc.stdout.read()
+        assert time.monotonic() < deadline, "the sweep did not reach its second trial's first evaluation"
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (second / "curve.png").is_file()  # killed with its trial unfinished
+    deadline = time.monotonic() + 60
+    while _alive(str(second)):  # the trial's training process dies with its Ray worker
+        assert time.monotonic() < deadline, "a trial's training process outlived the killed sweep"
+        time.sleep(0.5)
+    finished = (first / "metrics.csv").read_bytes()
+
+    resumed = _sweep("--resume", str(sweep))
+    out, _ = resumed.communicate(timeout=600)
+    assert resumed.returncode == 0, out
+    assert (first / "metrics.csv").read_bytes() == finished  # not rerun
+    assert (sweep / "logs" / "s0.log").read_text().count("# ") == 1
+    log = (sweep / "logs" / "s1.log").read_text()
+    assert log.count(" fresh: ") == 1 and log.count(" resume: ") == 1
+    for seed, run in ((0, first), (1, second)):
+        plain = tmp_path / f"plain-s{seed}"
+        args = [f"seed={seed}", "algo=hrac", f"frames={FRAMES}", *RUN, "logger=csv", "checkpoint_every=800"]
+        assert main(["train", "maze", *args, "progress=false", f"run_dir={plain}"]) == 0
+        assert rows(run / "metrics.csv") == rows(plain / "metrics.csv")
+    assert "| maze | 2 of 2 (0–1) |" in out  # the report printed at the end
+
+
+def rows_or_empty(path: Path) -> list[dict[str, str]]:
+    try:
+        return rows(path)
+    except FileNotFoundError:
+        return []
