@@ -54,7 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from hrlfd.sweep import stats
-from hrlfd.sweep.stats import final_value, frames_per_second, iqm_interval, median_inf, seeds_label
+from hrlfd.sweep.stats import final_value, seeds_label
 from hrlfd.sweep.stats import json_safe as _json_num
 
 THRESHOLD = 5.5  # the Maze's return is 5.8 at the goal
@@ -249,30 +249,26 @@ def summarize_config(
     runs: Mapping[int, Sequence[Row]], reps: int = 2000, seed: int = 0, stable_until: float = 500_000
 ) -> dict[str, Any]:
     """The table's numbers for one configuration from its runs' rows (``{seed: rows}``, runs with rows only)."""
-    seeds = sorted(runs)
-    hit = {s: frames_to_threshold(runs[s]) for s in seeds}
-    budget = {s: max(_f(r, "frames") for r in runs[s]) for s in seeds}
-    capped = [hit[s] if math.isfinite(hit[s]) else budget[s] for s in seeds]
+    base = stats.summarize(runs, "eval_reward", THRESHOLD, reps, seed)
+    seeds = base["seeds"]
     stab = {s: stability(runs[s], stable_until) for s in seeds}
     stab_ok = [v for v in stab.values() if math.isfinite(v)]
     steps = [v for v in (final_value(runs[s], "eval_success_steps") for s in seeds) if math.isfinite(v)]
-    fps = [v for v in (frames_per_second(runs[s]) for s in seeds) if math.isfinite(v)]
-    final = [final_value(runs[s], "eval_reward") for s in seeds]
     return {
         "seeds": seeds,
-        "frames_to_threshold": hit,
-        "budget": budget,
-        "reached": sum(math.isfinite(v) for v in hit.values()),
-        "median_frames_to_threshold": median_inf(list(hit.values())),
-        "iqm_frames_to_threshold": iqm_interval(capped, reps, seed),
-        "final_reward": dict(zip(seeds, final)),
-        "iqm_final_reward": iqm_interval(final, reps, seed),
+        "frames_to_threshold": base["frames_to_target"],
+        "budget": base["budget"],
+        "reached": base["reached"],
+        "median_frames_to_threshold": base["median_frames_to_target"],
+        "iqm_frames_to_threshold": base["iqm_frames_to_target"],
+        "final_reward": base["final"],
+        "iqm_final_reward": base["iqm_final"],
         "stability": stab,
         "stability_worst": min(stab_ok) if stab_ok else math.nan,
         "stability_seeds": len(stab_ok),
         "final_success_steps_mean": statistics.mean(steps) if steps else math.nan,
         "final_success_steps_seeds": len(steps),
-        "fps_median": statistics.median(fps) if fps else math.nan,
+        "fps_median": base["fps_median"],
     }
 
 

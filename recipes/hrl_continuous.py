@@ -95,6 +95,8 @@ def make_collector(cfg: ContinuousConfig, env_fn, policy, total_frames: int, dev
         frames_per_batch=cfg.num_envs * cfg.rollout_len,
         total_frames=total_frames,
         num_workers=cfg.num_workers,
+        backend=cfg.collector,
+        ray_address=cfg.ray_address,
         seed=seed,
         **kwargs,
     )

@@ -246,6 +246,8 @@ class HRLDiscreteRecipe:
                 frames_per_batch=cfg.frames_per_batch,
                 total_frames=total,
                 num_workers=cfg.num_workers,
+                backend=cfg.collector,
+                ray_address=cfg.ray_address,
                 seed=seed,
             )
 

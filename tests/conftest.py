@@ -22,6 +22,46 @@ TINY_MAZE = [
     "progress=false",
 ]
 
+#: A 400-frame Ant run (two evaluations, a checkpoint every 200 frames) on the CPU.
+TINY_ANT = [
+    "frames=400",
+    "num_envs=2",
+    "rollout_len=50",
+    "max_steps=60",
+    "hidden=32",
+    "eval_every=200",
+    "eval_episodes=2",
+    "learning_starts=100",
+    "ctrl_batch=16",
+    "man_batch=16",
+    "ctrl_buffer=1000",
+    "man_buffer=100",
+    "adj_retrain_frames=200",
+    "adj_epochs=1",
+    "checkpoint_every=200",
+    "logger=none",
+    "progress=false",
+    "device=cpu",
+]
+#: A 150-frame Meta-World run (two evaluations, a checkpoint every 75 frames) on the CPU.
+TINY_METAWORLD = [
+    "frames=150",
+    "hidden=32",
+    "eval_every=75",
+    "eval_episodes=2",
+    "learning_starts=50",
+    "ctrl_batch=16",
+    "man_batch=16",
+    "ctrl_buffer=500",
+    "man_buffer=100",
+    "adj_retrain_frames=75",
+    "adj_epochs=1",
+    "checkpoint_every=75",
+    "logger=none",
+    "progress=false",
+    "device=cpu",
+]
+
 os.environ.setdefault("WANDB_MODE", "offline")
 os.environ.setdefault("WANDB_SILENT", "true")
 

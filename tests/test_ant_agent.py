@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import stop_of
+from conftest import TINY_ANT, stop_of
 from tensordict import TensorDict
 from torch import nn
 
@@ -358,26 +358,7 @@ def maze_demo(tmp_path_factory) -> Path:
 
 
 # ---------------------------------------------------------------------------------------------- recipes
-TINY = [
-    "frames=400",
-    "num_envs=2",
-    "rollout_len=50",
-    "max_steps=60",
-    "hidden=32",
-    "eval_every=200",
-    "eval_episodes=2",
-    "learning_starts=100",
-    "ctrl_batch=16",
-    "man_batch=16",
-    "ctrl_buffer=1000",
-    "man_buffer=100",
-    "adj_retrain_frames=200",
-    "adj_epochs=1",
-    "checkpoint_every=200",
-    "logger=none",
-    "progress=false",
-    "device=cpu",
-]
+TINY = TINY_ANT
 LOSSES = ("loss_controller_critic", "loss_controller_actor", "loss_manager_critic", "loss_manager_actor")
 
 

@@ -25,6 +25,7 @@ def _load():
 
 
 mc = _load()
+stats = importlib.import_module("hrlfd.sweep.stats")
 
 
 def rows(*pairs: tuple[float, float]) -> list[dict[str, float]]:
@@ -34,11 +35,11 @@ def rows(*pairs: tuple[float, float]) -> list[dict[str, float]]:
 
 # ------------------------------------------------------------------------------------------------- statistics
 def test_median_inf_counts_unreached_as_infinite():
-    assert mc.median_inf([100, 200, math.nan, math.nan, math.nan]) == math.inf
-    assert mc.median_inf([100, 200, 300, math.nan]) == 250  # (200 + 300) / 2, the NaN above both
-    assert mc.median_inf([300, 100, 200]) == 200
-    assert mc.median_inf([100, math.nan]) == math.inf  # (100 + ∞) / 2
-    assert math.isnan(mc.median_inf([]))
+    assert stats.median_inf([100, 200, math.nan, math.nan, math.nan]) == math.inf
+    assert stats.median_inf([100, 200, 300, math.nan]) == 250  # (200 + 300) / 2, the NaN above both
+    assert stats.median_inf([300, 100, 200]) == 200
+    assert stats.median_inf([100, math.nan]) == math.inf  # (100 + ∞) / 2
+    assert math.isnan(stats.median_inf([]))
 
 
 def test_frames_to_threshold_first_evaluation_at_or_above():
@@ -66,7 +67,7 @@ def test_stability_share_of_later_evaluations():
 
 def test_iqm_interval_is_rliable_trimmed_mean_with_interval_inside_the_data():
     x = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 100.0, 3.5, 2.5])
-    iqm, lo, hi = mc.iqm_interval(x, reps=500, seed=0)
+    iqm, lo, hi = stats.iqm_interval(x, reps=500, seed=0)
     assert iqm == pytest.approx(trim_mean(x, 0.25))
     assert iqm != pytest.approx(x.mean())  # the outlier is trimmed away
     assert lo <= iqm <= hi
@@ -76,10 +77,10 @@ def test_iqm_interval_is_rliable_trimmed_mean_with_interval_inside_the_data():
         123
     )  # the global generator (which rliable draws from) is seeded for the call, then restored
     state = np.random.get_state()[1].copy()
-    assert mc.iqm_interval(x, reps=500, seed=0) == (iqm, lo, hi)  # fixed seed: reproducible
+    assert stats.iqm_interval(x, reps=500, seed=0) == (iqm, lo, hi)  # fixed seed: reproducible
     assert np.array_equal(np.random.get_state()[1], state)
-    assert mc.iqm_interval(x, reps=500, seed=1)[1:] != (lo, hi)  # the seed matters
-    assert all(math.isnan(v) for v in mc.iqm_interval([math.nan], reps=10))
+    assert stats.iqm_interval(x, reps=500, seed=1)[1:] != (lo, hi)  # the seed matters
+    assert all(math.isnan(v) for v in stats.iqm_interval([math.nan], reps=10))
 
 
 def test_summarize_config_caps_unreached_at_budget():

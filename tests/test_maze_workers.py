@@ -3,19 +3,22 @@ exploration mode and the controller all reach every worker process."""
 
 import functools
 
+import pytest
 import torch
 from torch import nn
 
 import hrlfd.recipes.hrl_discrete as maze
 from hrlfd.config import parse_config
-from hrlfd.training import make_collector
+from hrlfd.training import close_collector, make_collector
 
 
 def _last_linear(net: nn.Module) -> nn.Linear:
     return [m for m in net.modules() if isinstance(m, nn.Linear)][-1]
 
 
-def test_every_worker_runs_the_trainers_weights_and_mode():
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_every_worker_runs_the_trainers_weights_and_mode(backend):
+    """Local worker processes (MultiSyncCollector) and Ray's remote collectors (RayCollector) alike."""
     cfg = parse_config(
         maze.Config,
         ["algo=hrac", "demo=null", "num_workers=2", "ctrl_layout=batch", "rollout_len=10", "hidden=16"],
@@ -30,6 +33,7 @@ def test_every_worker_runs_the_trainers_weights_and_mode():
         total_frames=2000,
         num_workers=cfg.num_workers,
         seed=cfg.seed,
+        backend=backend,
     )
     try:
         it = iter(collector)
@@ -55,4 +59,10 @@ def test_every_worker_runs_the_trainers_weights_and_mode():
         torch.testing.assert_close(batch["subgoal"][replan], expected.expand(int(replan.sum()), 2))
         assert (batch["action"] == 2).all()
     finally:
-        collector.shutdown()
+        close_collector(collector)
+        schemes = getattr(collector, "_weight_sync_schemes", None) or {}
+        assert all(getattr(s, "_is_shutdown", True) for s in schemes.values())  # none left to __del__ at exit
+        if backend == "ray":
+            import ray
+
+            ray.shutdown()

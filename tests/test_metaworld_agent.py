@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import stop_of
+from conftest import TINY_METAWORLD, stop_of
 from torchrl.envs import check_env_specs
 
 import hrlfd.recipes.hrl_continuous as continuous
@@ -176,23 +176,7 @@ def test_subgoals_enter_the_networks_divided_by_their_scale():
 
 
 # ---------------------------------------------------------------------------------------------- recipes
-TINY = [
-    "frames=150",
-    "hidden=32",
-    "eval_every=75",
-    "eval_episodes=2",
-    "learning_starts=50",
-    "ctrl_batch=16",
-    "man_batch=16",
-    "ctrl_buffer=500",
-    "man_buffer=100",
-    "adj_retrain_frames=75",
-    "adj_epochs=1",
-    "checkpoint_every=75",
-    "logger=none",
-    "progress=false",
-    "device=cpu",
-]
+TINY = TINY_METAWORLD
 LOSSES = ("loss_controller_critic", "loss_controller_actor", "loss_manager_critic", "loss_manager_actor")
 
 

@@ -14,52 +14,15 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import run_cli
+from conftest import TINY_ANT, TINY_METAWORLD, run_cli
 
 import hrlfd.recipes.hrl_continuous as continuous
 from hrlfd import checkpoint as ckpt
 from hrlfd.losses.controller_td3 import ControllerTD3Loss
 from hrlfd.losses.manager import ManagerLoss
 
-ANT = [
-    "frames=400",
-    "num_envs=2",
-    "rollout_len=50",
-    "max_steps=60",
-    "hidden=32",
-    "eval_every=200",
-    "eval_episodes=2",
-    "learning_starts=100",
-    "ctrl_batch=16",
-    "man_batch=16",
-    "ctrl_buffer=1000",
-    "man_buffer=100",
-    "adj_retrain_frames=200",
-    "adj_epochs=1",
-    "checkpoint_every=200",
-    "logger=none",
-    "progress=false",
-    "device=cpu",
-    "algo=hrac",
-]
-METAWORLD = [
-    "frames=150",
-    "hidden=32",
-    "eval_every=75",
-    "eval_episodes=2",
-    "learning_starts=50",
-    "ctrl_batch=16",
-    "man_batch=16",
-    "ctrl_buffer=500",
-    "man_buffer=100",
-    "adj_retrain_frames=75",
-    "adj_epochs=1",
-    "checkpoint_every=75",
-    "logger=none",
-    "progress=false",
-    "device=cpu",
-    "algo=hrac",
-]
+ANT = [*TINY_ANT, "algo=hrac"]
+METAWORLD = [*TINY_METAWORLD, "algo=hrac"]
 TASKS = {"ant_maze": (ANT, 200), "drawer_open": (METAWORLD, 75)}  # (overrides, the first periodic checkpoint)
 
 

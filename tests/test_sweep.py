@@ -9,13 +9,13 @@ import math
 from pathlib import Path
 
 import pytest
+from conftest import assert_one_line_error, run_cli
 
 from hrlfd.errors import HrlfdError
 from hrlfd.sweep.driver import create_sweep, load_sweep
 from hrlfd.sweep.grid import Trial, expand_values, grid, load_config_set, make_trials
 from hrlfd.sweep.report import config_label, group_trials, report
 from hrlfd.sweep.trial import read_rows, run_state, trial_command
-from tests.conftest import assert_one_line_error, run_cli
 
 
 def test_values_expand_lists_and_inclusive_integer_ranges():

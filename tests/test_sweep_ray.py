@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from tests.conftest import TINY_MAZE
+from conftest import TINY_MAZE
 
 RUN = [o for o in TINY_MAZE if not o.startswith(("frames=", "progress="))]
 FRAMES = 4000

@@ -22,6 +22,8 @@ threads: 1
 num_envs: 1
 rollout_len: 25
 num_workers: 0
+collector: local
+ray_address: null
 max_steps: 500
 hidden: 300
 eval_every: 10000

@@ -19,6 +19,8 @@ threads: 1
 num_envs: 4
 rollout_len: 50
 num_workers: 0
+collector: local
+ray_address: null
 max_steps: 200
 hidden: 300
 eval_every: 10000

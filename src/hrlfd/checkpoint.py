@@ -174,13 +174,17 @@ def collector_state(collector) -> dict[str, Any]:
     """``Collector.state_dict()`` (frames, iteration, trajectory-id pool) without the policy weights (saved
     with the agent), plus the carrier and the env runtime state when the collector runs in this process.
 
-    Multi-process collectors keep their envs in the workers: only the frame counter is saved and the
+    Multi-process and Ray collectors keep their envs in the workers: only the frame counter is saved and the
     in-flight episodes restart on resume.
     """
+    if not collector_exact(collector):
+        from torchrl.collectors.distributed import RayCollector
+
+        if isinstance(collector, RayCollector):  # its state is one per remote collector; it counts the frames
+            return {"exact": False, "frames": int(collector.collected_frames)}
+        return {"exact": False, "frames": int(collector.state_dict().get("frames", 0))}
     sd = collector.state_dict()
     sd.pop("policy_state_dict", None)
-    if not collector_exact(collector):
-        return {"exact": False, "frames": int(sd.get("frames", 0))}
     return {
         "exact": True,
         "collector": sd,

@@ -172,6 +172,10 @@ def require_run_keys(cfg: Any, loggers: tuple[str, ...], devices: tuple[str, ...
     require(cfg.adj_margin_neg >= cfg.adj_margin_pos >= 0, "need 0 ≤ adj_margin_pos ≤ adj_margin_neg")
     require(cfg.logger in loggers, f"unknown logger {cfg.logger!r}; expected one of {', '.join(loggers)}")
     require(
+        cfg.collector != "ray" or cfg.num_workers >= 1,
+        f"collector=ray needs num_workers ≥ 1 (the remote collectors), got {cfg.num_workers}",
+    )
+    require(
         cfg.device in devices or re.fullmatch(r"cuda:\d+", cfg.device) is not None,
         f"unknown device {cfg.device!r}; expected auto, cpu, cuda or cuda:N",
     )
@@ -206,6 +210,13 @@ class RunConfig:
     num_envs: int = knob(_, "envs stepped together as one batched env", "at_least_one")
     rollout_len: int = knob(_, "steps per env per collector batch", "at_least_one")
     num_workers: int = knob(_, "> 0: TorchRL MultiSyncCollector over that many processes", "non_negative")
+    collector: str = knob(
+        _,
+        "local: this machine (one process, or num_workers processes) | ray: num_workers remote collectors "
+        "on TorchRL's RayCollector (on ray_address's cluster, or a local Ray)",
+        choices=("local", "ray"),
+    )
+    ray_address: str | None = knob(_, "collector=ray: the Ray cluster to join (null: start a local Ray)")
     max_steps: int = knob(_, "steps before an episode times out", "at_least_one")
     hidden: int = knob(_, "hidden width of the manager's and controller's MLPs", "at_least_one")
     eval_every: int = knob(_, "frames between evaluations", "at_least_one")

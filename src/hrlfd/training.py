@@ -59,15 +59,44 @@ def make_collector(
     total_frames: int,
     num_workers: int,
     seed: int,
+    backend: str = "local",
+    ray_address: str | None = None,
     **device_kwargs,
 ):
     """TorchRL's ``Collector`` on ``env_fn()`` in this process (its carrier and env state checkpoint exactly), or
     with ``num_workers > 0`` a ``MultiSyncCollector`` over that many processes, batches stacked
     ``[workers, envs, T]``, ``frames_per_batch`` per worker. ``set_seed`` gives every worker its own env, torch and
     NumPy seeds; ``update_policy_weights_`` ships every parameter and buffer of ``policy`` (both levels, the
-    manager's mode) to the workers."""
+    manager's mode) to the workers.
+
+    ``backend="ray"``: TorchRL's ``RayCollector`` with ``num_workers`` remote ``Collector`` actors (one CPU each,
+    on the cluster at ``ray_address``, or on a local Ray it starts), synchronous, batches stacked the same way;
+    its weights travel by TorchRL's ``RayWeightSyncScheme``."""
     from torchrl.collectors import Collector, MultiSyncCollector
 
+    if backend == "ray":
+        import os
+
+        from torchrl.collectors.distributed import RayCollector
+        from torchrl.collectors.distributed.ray import DEFAULT_RAY_INIT_CONFIG
+
+        os.environ.setdefault("RAY_worker_niceness", "0")  # Ray's default 15 starves the envs under load
+
+        collector = RayCollector(
+            [env_fn] * num_workers,
+            policy,
+            frames_per_batch=frames_per_batch * num_workers,
+            total_frames=total_frames,
+            sync=True,
+            collector_class=Collector,
+            collector_kwargs=[{"auto_register_policy_transforms": False} for _ in range(num_workers)],
+            remote_configs={"num_cpus": 1},
+            ray_init_config={**DEFAULT_RAY_INIT_CONFIG, "address": ray_address, "include_dashboard": False},
+            **device_kwargs,
+        )
+        collector.set_seed(seed)
+        collector.update_policy_weights_()  # the remote copies start from the trainer's weights and modes
+        return collector
     if num_workers > 0:
         collector = MultiSyncCollector(
             [env_fn] * num_workers,
@@ -87,6 +116,15 @@ def make_collector(
         auto_register_policy_transforms=False,
         **device_kwargs,
     )
+
+
+def close_collector(collector) -> None:
+    """``collector.shutdown()``, then its weight-sync schemes' own shutdown while the interpreter still runs:
+    TorchRL 0.14's ``SharedMemWeightSyncScheme`` left to its ``__del__`` at exit starts a queue thread during
+    finalization and hangs the process after a run with worker processes."""
+    collector.shutdown()
+    for scheme in (getattr(collector, "_weight_sync_schemes", None) or {}).values():
+        scheme.shutdown()
 
 
 def resumed_collector(build, total: int, seed: int, done: int, saved: dict | None):

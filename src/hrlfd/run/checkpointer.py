@@ -51,7 +51,9 @@ class Checkpointer:
             if not just_saved and (collector is None or self.last_frames != frames):
                 self.save(frames, state_fn(collector), buffers)
             if collector is not None:
-                collector.shutdown()
+                from hrlfd.training import close_collector
+
+                close_collector(collector)
             raise RunInterrupted(
                 f"{self.stop.requested} at frame {frames}: checkpoint saved; "
                 f"continue with: hrlfd train --resume {self.run_dir}"

@@ -78,13 +78,14 @@ def run_phase(recipe: Any, collector, on_batch, *, sync_weights: bool = True) ->
     """A phase of the loop: every batch of ``collector`` (timed) through ``on_batch``, then the batch boundary
     (checkpoint, signal stop) and, with ``sync_weights``, the policy's weights to the collector's workers."""
     from hrlfd.run.logging import timed_batches
+    from hrlfd.training import close_collector
 
     for batch in timed_batches(collector):
         on_batch(batch)
         recipe._boundary(collector)
         if sync_weights:
             collector.update_policy_weights_()
-    collector.shutdown()
+    close_collector(collector)
 
 
 def finish_run(recipe: Any) -> None:

@@ -65,7 +65,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         statuses = run_sweep(sweep_dir, address=args.address, max_concurrent=max_concurrent)
     failed = sorted(n for n, s in statuses.items() if s != "TERMINATED")
     try:
-        table, _ = report(sweep_dir)
+        table, _ = report(sweep_dir, plot=False)  # the table; hrlfd report draws the curves too
         print(table)
     except HrlfdError as e:  # several recipes: the report needs --metric/--target
         print(f"(report: {e})")

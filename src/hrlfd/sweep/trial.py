@@ -11,6 +11,7 @@ Tune runs a function trainable in a thread) and sets its process's threads and a
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
@@ -139,7 +140,8 @@ def run_trial(config: dict[str, Any]) -> None:
         )
         try:
             while proc.poll() is None:
-                time.sleep(POLL_S)
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    proc.wait(timeout=POLL_S)
                 report_new()
         finally:
             if proc.poll() is None:  # Tune stopped this trial: let the run checkpoint, then stop
