@@ -100,6 +100,8 @@ class ReachabilityTerm(nn.Module):
                 far = torch.full_like(to_demo, unreachable_distance)
                 to_demo = torch.where(unreachable[:, None], far, to_demo)
         self.register_buffer("cell_to_demo", to_demo)
+        self._psi_demo: torch.Tensor | None = None
+        self._psi_demo_key: tuple | None = None
 
     @property
     def differentiable(self) -> bool:
@@ -140,11 +142,22 @@ class ReachabilityTerm(nn.Module):
             return torch.where(
                 self.unreachable[cells][:, None], torch.full_like(d, self.unreachable_distance), d
             )
-        with torch.no_grad():
-            psi_demo = psi(self.demo_goals)
         return (self.k / self.epsilon) * torch.cdist(
-            psi(points) if psi_points is None else psi_points, psi_demo
+            psi(points) if psi_points is None else psi_points, self.psi_demo(psi)
         )
+
+    def psi_demo(self, psi: nn.Module) -> torch.Tensor:
+        """ψ(s^D_j) for every demo state, without gradient, recomputed only when ψ or the demo changed: between
+        two of ψ's training rounds every manager update reads the same embeddings. The cache is keyed on each
+        tensor's storage and in-place version counter (an optimizer step, ``load_state_dict`` and ``.to()``
+        all change one of them), so it never serves a stale value."""
+        tensors = [*psi.parameters(), *psi.buffers(), self.demo_goals]
+        key = (id(psi), tuple((t.data_ptr(), t._version) for t in tensors))
+        if key != self._psi_demo_key:
+            with torch.no_grad():
+                self._psi_demo = psi(self.demo_goals)
+            self._psi_demo_key = key
+        return self._psi_demo
 
     def demo_mask(self, here_dist: torch.Tensor | None, t: torch.Tensor | None, n: int) -> torch.Tensor:
         """(N, T) bool: the demo indices each sample's min runs over."""

@@ -176,9 +176,9 @@ def test_reward_form_shapes_the_critic_target_with_the_stored_subgoal():
     captured = {}
     original = loss.target_value
 
-    def spy(tensordict, reward):
+    def spy(tensordict, reward, next_action=None):
         captured["reward"] = reward.clone()
-        return original(tensordict, reward)
+        return original(tensordict, reward, next_action)
 
     loss.target_value = spy
     _, meta = loss.value_loss(td)
@@ -262,3 +262,36 @@ def test_interpolated_table_equals_the_table_at_cells_and_pulls_the_subgoal_alon
     # the field there is large, so the pull is not "down through the wall"
     above = torch.tensor([[8.0, 1.0]])
     assert float(smooth(torch.zeros(1, 2), above)) > 20
+
+
+def test_psi_of_the_demo_is_computed_once_between_psi_steps_and_never_stale():
+    torch.manual_seed(0)
+    demo = torch.randn(30, 2)
+    psi = mlp(2, 16, 4)
+    term = ReachabilityTerm(demo, m=0.2, k=3.0, demo_set="ahead", window=5)
+    demo_calls = []
+    psi.register_forward_hook(lambda _m, args, _out: demo_calls.append(args[0] is term.demo_goals))
+    here, target = torch.randn(8, 2), torch.randn(8, 2, requires_grad=True)
+
+    def fresh() -> torch.Tensor:  # the term computed with ψ(demo) anew
+        with torch.no_grad():
+            d = (3.0 / 1.1) * torch.cdist(psi(here), psi(demo))
+            mask = term.demo_mask(d, None, 8)
+            dg = (3.0 / 1.1) * torch.cdist(psi(target), psi(demo))
+            return torch.relu(torch.where(mask, dg, torch.inf).amin(-1) / 0.2 - 1.0)
+
+    first = term(here, target, psi)
+    second = term(here, target, psi)
+    assert demo_calls.count(True) == 1  # "ahead" reads ψ(demo) twice per call, four times here: computed once
+    torch.testing.assert_close(first, second, rtol=0, atol=0)
+    torch.testing.assert_close(first.detach(), fresh(), rtol=0, atol=0)
+    opt = torch.optim.Adam(psi.parameters(), lr=0.1)
+    (psi(demo).sum()).backward()
+    opt.step()  # ψ's training round: the embeddings must be recomputed
+    demo_calls.clear()
+    third = term(here, target, psi)
+    assert demo_calls.count(True) == 1
+    torch.testing.assert_close(third.detach(), fresh(), rtol=0, atol=0)
+    assert not torch.equal(third, first)
+    other = mlp(2, 16, 4)  # another ψ (a loaded checkpoint, a copy): its own embeddings
+    torch.testing.assert_close(term.psi_demo(other), other(demo).detach(), rtol=0, atol=0)
