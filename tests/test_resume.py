@@ -344,7 +344,10 @@ def test_resume_with_off_policy_correction_is_exact(tmp_path, capsys, monkeypatc
     capsys.readouterr()
     state = ckpt.load_checkpoint(run_dir)
     _, agent = load_run_agent(maze, run_dir)
-    rebuilt = maze.CellSubgoalCorrection(agent.ctrl_net, maze.free_cells(), maze.MAZE_SHAPE)
+    from hrlfd.envs.maze import MAZE_SHAPE, free_cells
+    from hrlfd.modules.correction import CellSubgoalCorrection
+
+    rebuilt = CellSubgoalCorrection(agent.ctrl_net, free_cells(), MAZE_SHAPE)
     rebuilt.refresh()
     saved = state["correction"]
     assert saved["updates"] == 5 and not torch.equal(saved["table"], rebuilt.table)
