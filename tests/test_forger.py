@@ -259,9 +259,9 @@ def test_a_forger_run_resumes_exactly_across_the_demo_share_and_the_forgetting(t
         m.setattr(maze.HRLDiscreteRecipe, "_boundary", stop_at_1760)
         assert main(["train", "maze", *TINY, *extra, f"run_dir={run_dir}"]) == 130
     capsys.readouterr()
-    state = torch.load(run_dir / "checkpoint" / "state.pt", weights_only=False)
+    state = torch.load(run_dir / "checkpoint" / "state.pt", weights_only=True)
     assert state["forger"] == {"episodes": 4, "forgotten": False}
     assert main(["train", "--resume", str(run_dir)]) == 0
     assert _metrics(run_dir) == ref
-    final = torch.load(run_dir / "checkpoint" / "state.pt", weights_only=False)
+    final = torch.load(run_dir / "checkpoint" / "state.pt", weights_only=True)
     assert final["forger"] == {"episodes": 8, "forgotten": True} and not final["buffers"]["demo_hl_buffer"]
