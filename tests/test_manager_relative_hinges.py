@@ -23,14 +23,21 @@ DEMO = torch.tensor([[1.0, 1.0], [4.0, 0.0], [6.0, 5.0]])
 A_PSI = [[1.0, 0.5], [-0.5, 2.0]]
 
 
-class _Psi(nn.Module):
-    """ψ(x) = A x + tanh(x): nonlinear, so ‖ψ(φ(s)) − ψ(φ(s) + g)‖ depends on φ(s) as well as on g."""
+class _LinearPsi(nn.Module):
+    """ψ(x) = A x."""
 
     def __init__(self):
         super().__init__()
         self.lin = nn.Linear(D, D, bias=False)
         with torch.no_grad():
             self.lin.weight.copy_(torch.tensor(A_PSI))
+
+    def forward(self, x):
+        return self.lin(x)
+
+
+class _Psi(_LinearPsi):
+    """ψ(x) = A x + tanh(x): nonlinear, so ‖ψ(φ(s)) − ψ(φ(s) + g)‖ depends on φ(s) as well as on g."""
 
     def forward(self, x):
         return self.lin(x) + torch.tanh(x)
@@ -129,17 +136,6 @@ def test_relative_hinges_match_hand_values_and_equal_the_absolute_hinges_at_phi_
     ab = _loss(False).subgoal_hinges(td, s[:, :D] + g)
     torch.testing.assert_close(ab["adjacency_hinge"], adj)
     torch.testing.assert_close(ab["reachability_hinge"], reach)
-
-
-class _LinearPsi(nn.Module):
-    def __init__(self):
-        super().__init__()
-        self.lin = nn.Linear(D, D, bias=False)
-        with torch.no_grad():
-            self.lin.weight.copy_(torch.tensor(A_PSI))
-
-    def forward(self, x):
-        return self.lin(x)
 
 
 def test_relative_actor_loss_and_its_gradient_match_hand_values():
