@@ -220,16 +220,12 @@ def run_configs(
 
 
 # ------------------------------------------------------------------------------------------------- statistics
-def _f(row: Row, key: str) -> float:
-    return stats.value(row, key)
-
-
 def read_rows(run_dir: Path, until: int | None = None) -> list[dict[str, float]]:
-    """``metrics.csv`` as rows of floats (NaN for empty cells), those up to ``until`` frames when given."""
-    with (run_dir / "metrics.csv").open(newline="") as f:
-        rows = [{k: _f(r, k) for k in r if k is not None} for r in csv.DictReader(f)]
-    rows = [r for r in rows if math.isfinite(r.get("frames", math.nan))]
-    return [r for r in rows if until is None or r["frames"] <= until]
+    """``metrics.csv`` as rows of floats (NaN for empty cells, as a sweep trial reads them), those up to ``until``
+    frames when given."""
+    from hrlfd.sweep.trial import read_rows as trial_rows
+
+    return [r for r in trial_rows(run_dir / "metrics.csv") if until is None or r["frames"] <= until]
 
 
 def frames_to_threshold(rows: Sequence[Row], threshold: float = THRESHOLD) -> float:
@@ -324,7 +320,9 @@ def _peak_rss(run_dir: Path) -> float:
     """From ``system.csv`` (runs since resumable checkpoints), else the older ``metrics.csv`` column."""
     path = run_dir / "system.csv" if (run_dir / "system.csv").is_file() else run_dir / "metrics.csv"
     rows = list(csv.DictReader(path.read_text().splitlines()))
-    return max((v for v in (_f(r, "peak_rss_mb") for r in rows) if math.isfinite(v)), default=math.nan)
+    return max(
+        (v for v in (stats.value(r, "peak_rss_mb") for r in rows) if math.isfinite(v)), default=math.nan
+    )
 
 
 def plot_by_config(dirs_by_config: Mapping[str, Mapping[int, Path]], out: Path) -> list[Path]:
