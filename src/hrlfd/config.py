@@ -47,10 +47,7 @@ def parse_config(
     then ``key=value`` strings (or a dict); errors become one-line :class:`HrlfdError`."""
     base = base or getattr(schema, "CONFIG_FILE", None)
     try:
-        layers = [OmegaConf.structured(schema)]
-        if base is not None:
-            layers.append(OmegaConf.load(base))
-        base = OmegaConf.merge(*layers)
+        base = _base_layer(schema, None if base is None else Path(base))
         if isinstance(overrides, dict):
             merged = OmegaConf.merge(base, OmegaConf.create(overrides))
         else:
@@ -77,6 +74,27 @@ def parse_config(
     if validate is not None:
         validate()
     return cfg
+
+
+def _base_layer(schema: type, path: Path | None):
+    """The schema's structured config merged with its YAML file: built once per (schema, file, file version),
+    since OmegaConf's structured conversion of a ~200-field dataclass dominates a parse. ``OmegaConf.merge``
+    copies its inputs, so the cached layer is never changed by the overrides merged onto it."""
+    stamp = None
+    if path is not None:
+        stat = path.stat()
+        stamp = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    key = (schema, stamp)
+    layer = _BASE_LAYERS.get(key)
+    if layer is None:
+        layers = [OmegaConf.structured(schema)]
+        if path is not None:
+            layers.append(OmegaConf.load(path))
+        layer = _BASE_LAYERS[key] = OmegaConf.merge(*layers)
+    return layer
+
+
+_BASE_LAYERS: dict[tuple, Any] = {}
 
 
 def knob(default: Any, doc: str, range: str | None = None, choices: tuple[Any, ...] | None = None) -> Any:
