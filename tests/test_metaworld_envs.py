@@ -271,3 +271,28 @@ def test_object_range_is_metaworlds_and_bounds_the_held_out_variations(task):
     spread = np.ptp(objects, axis=0)
     assert (spread <= high - low + 1e-3).all()
     assert spread.max() > 0.05  # the variations do move the object
+
+
+def test_a_memoized_mt1_gives_the_same_variations_and_is_built_once(monkeypatch):
+    """``memoize_mt1``: a second env of the same (task, seed) reuses MT1's 50 variations, its resets equal those of
+    an env built from an unmemoized MT1, and numpy's global random state is left as it was."""
+    import metaworld
+
+    from hrlfd.envs.metaworld_env import memoize_mt1
+
+    memoize_mt1()
+    memo = metaworld.MT1
+    memo.cache_clear()
+
+    def resets():
+        env = make_metaworld_env("drawer_open", seed=321)
+        return torch.stack([env.reset()["observation"] for _ in range(3)])
+
+    state = np.random.get_state()[1].copy()
+    first, second = resets(), resets()
+    info = memo.cache_info()
+    assert torch.equal(first, second) and (info.misses, info.hits) == (1, 1)
+    assert (np.random.get_state()[1] == state).all()
+    monkeypatch.setattr(metaworld, "MT1", memo.unmemoized)
+    assert torch.equal(resets(), first)
+    assert memo.cache_info().misses == 1  # the unmemoized MT1 was used

@@ -22,6 +22,11 @@ by any route after the import runs on mujoco 4.
 Seeding: ``seed`` fixes both the 50 object/goal variations MT1 draws for the task (``MT1(env_name, seed)``) and
 the order in which a variation is picked at every reset, so two seeds are two held-out sets of variations and one
 seed replays the same episodes. ``env.set_seed(s)`` (→ ``reset(seed=s)``) re-seeds the pick order only.
+
+Drawing the 50 variations costs MT1 100 env resets (≈ 0.5 s, most of an env's construction), and a run builds
+envs of the same seeds again (its evaluation env, a resume, a video). :func:`memoize_mt1` keeps each
+``MT1(env_name, seed)`` once per process; the benchmark is read-only after construction (``make_mt_envs`` copies
+its task list), and MT1 restores numpy's global random state after drawing, so a memoized one gives the same env.
 """
 
 from __future__ import annotations
@@ -41,6 +46,26 @@ from hrlfd.envs.metaworld_compat import apply_metaworld_compat
 from hrlfd.errors import HrlfdError
 
 apply_metaworld_compat()
+
+
+def memoize_mt1() -> None:
+    """Make ``metaworld.MT1(env_name, seed=...)``, which ``gymnasium.make("Meta-World/MT1", ...)`` calls, return
+    one benchmark per (env_name, seed) in this process (see the module's doc). Idempotent."""
+    import functools
+
+    import metaworld
+
+    if getattr(metaworld.MT1, "_hrlfd_memo", False):
+        return
+    build = metaworld.MT1
+
+    @functools.lru_cache(maxsize=64)
+    def mt1(env_name: str, seed: int | None = None):
+        return build(env_name, seed=seed)
+
+    mt1._hrlfd_memo, mt1.unmemoized = True, build
+    metaworld.MT1 = mt1
+
 
 #: Our task names → Meta-World v3 env names.
 METAWORLD_TASKS: dict[str, str] = {"door_open": "door-open-v3", "drawer_open": "drawer-open-v3"}
@@ -229,7 +254,7 @@ def make_metaworld_env(
             f"max_episode_steps must be in 1..{MAX_PATH_LENGTH} (Meta-World's horizon), got {max_episode_steps}"
         )
     apply_metaworld_compat()
-    import metaworld  # noqa: F401  (registers "Meta-World/MT1")
+    memoize_mt1()  # imports metaworld, which registers "Meta-World/MT1"
 
     with warnings.catch_warnings():
         # gymnasium's checker sees the pre-task space (goal bounds [0, 0]); the adapter reads the final one.
