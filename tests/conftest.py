@@ -1,6 +1,9 @@
 import contextlib
+import hashlib
 import io
+import json
 import os
+from pathlib import Path
 
 import pytest
 import torch
@@ -61,6 +64,26 @@ TINY_METAWORLD = [
     "progress=false",
     "device=cpu",
 ]
+
+#: The modules that take longest, in that order, run first: with ``-n auto --dist loadfile`` (pyproject) each xdist
+#: worker takes the next whole module when it is free, so longest-first lets the workers finish together.
+LONGEST_FIRST = (
+    "test_resume.py",
+    "test_metaworld_agent.py",
+    "test_sweep_ray.py",
+    "test_metaworld_envs.py",
+    "test_ant_agent.py",
+    "test_cli.py",
+    "test_fuzz.py",
+    "test_maze_schedule.py",
+    "test_maze_workers.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
 
 os.environ.setdefault("WANDB_MODE", "offline")
 os.environ.setdefault("WANDB_SILENT", "true")
@@ -130,3 +153,62 @@ def maze_corridor_demo(**changes):
     )
     fields.update(changes)
     return Demonstration(**fields)
+
+
+def stop_maze_at(monkeypatch, frames: int) -> None:
+    """Deliver a 'signal' right after the Maze batch that reaches ``frames`` (what the real handler sets)."""
+    import hrlfd.recipes.hrl_discrete as maze
+
+    original = maze.HRLDiscreteRecipe._boundary
+
+    def wrapped(self, *args):
+        if self.frames == frames and stop_of(self).requested is None:
+            stop_of(self).requested = "SIGTERM"
+        return original(self, *args)
+
+    monkeypatch.setattr(maze.HRLDiscreteRecipe, "_boundary", wrapped)
+
+
+@pytest.fixture(scope="session")
+def shared_maze_run(tmp_path_factory, request):
+    """``get(*overrides, stop_at=None)``: the run directory of ``hrlfd train maze TINY_MAZE + overrides``,
+    trained once per test session and shared by every module (and every xdist worker) that asks for the same
+    config; ``stop_at``: stopped by a SIGTERM after the batch that reaches that frame (exit 130).
+
+    Runs are keyed by their parsed config, so ``algo=rbrs`` and ``algo=rbrs demo=maze_q4`` (the default demo) are
+    one run. A shared run is read-only: a test that changes one copies it first.
+    """
+    from filelock import FileLock
+
+    from hrlfd.config import to_dict
+    from hrlfd.registry import build_config
+
+    worker = getattr(request.config, "workerinput", None)
+    root = tmp_path_factory.getbasetemp()
+    root = (root.parent if worker is not None else root) / "shared-maze-runs"
+    root.mkdir(parents=True, exist_ok=True)
+
+    def get(*overrides: str, stop_at: int | None = None) -> Path:
+        argv = [*TINY_MAZE, *overrides]
+        config = {k: v for k, v in to_dict(build_config("maze", argv)).items() if k != "run_dir"}
+        key = hashlib.sha1(json.dumps([config, stop_at], sort_keys=True, default=str).encode()).hexdigest()[
+            :12
+        ]
+        run_dir = root / key
+        with FileLock(str(root / f"{key}.lock")):
+            if not (root / f"{key}.done").is_file():
+                torch.set_num_threads(1)
+                from hrlfd.cli import main
+
+                out = io.StringIO()
+                with pytest.MonkeyPatch.context() as m, contextlib.redirect_stdout(out):
+                    if stop_at is not None:
+                        stop_maze_at(m, stop_at)
+                    code = main(["train", "maze", *argv, f"run_dir={run_dir}"])
+                assert code == (0 if stop_at is None else 130)
+                if stop_at is None:  # the CLI's last line names the run directory
+                    assert out.getvalue().strip().splitlines()[-1] == f"run_dir: {run_dir}"
+                (root / f"{key}.done").touch()
+        return run_dir
+
+    return get

@@ -10,7 +10,9 @@ from conftest import TINY_MAZE
 
 from hrlfd.cli import main
 
-TINY = [*TINY_MAZE, "man_buffer=500"]
+#: The runs' overrides beyond TINY_MAZE: those of test_resume's reference, so that its rbrs run is shared.
+EXTRA = ["man_buffer=100", "checkpoint_every=400"]
+TINY = [*TINY_MAZE, *EXTRA]
 
 
 def _train(tmp_path: Path, capsys, *extra: str) -> Path:
@@ -22,9 +24,9 @@ def _train(tmp_path: Path, capsys, *extra: str) -> Path:
 
 
 @pytest.mark.parametrize("algo", ["hrl0", "hrac", "hrl_rs", "rbrs"])
-def test_every_variant_trains_and_writes_its_run_dir(tmp_path, capsys, algo):
+def test_every_variant_trains_and_writes_its_run_dir(shared_maze_run, algo):
     demo = "demo=null" if algo in ("hrl0", "hrac") else "demo=maze_q4"
-    run_dir = _train(tmp_path, capsys, f"algo={algo}", demo, "logger=none")
+    run_dir = shared_maze_run(*EXTRA, f"algo={algo}", demo, "logger=none")
     for name in (
         "config.yaml",
         "metrics.csv",
@@ -61,13 +63,13 @@ def test_wandb_offline_run_and_eval_and_plot(tmp_path, capsys):
     assert (tmp_path / "plots" / "curves.png").stat().st_size > 5000
 
 
-def test_off_policy_correction_relabels_the_critics_subgoals(tmp_path, capsys):
+def test_off_policy_correction_relabels_the_critics_subgoals(tmp_path, capsys, shared_maze_run):
     run_dir = _train(tmp_path, capsys, "algo=hrac", "demo=null", "logger=none", "off_policy_correction=true")
     rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
     kept = [float(r["correction_kept_stored"]) for r in rows if r.get("correction_kept_stored")]
     # the warm-up's uniform subgoals rarely explain what the controller did: most are replaced
     assert kept and all(0.0 <= v < 0.5 for v in kept)
-    plain = _train(tmp_path / "plain", capsys, "algo=hrac", "demo=null", "logger=none")
+    plain = shared_maze_run(*EXTRA, "algo=hrac", "demo=null", "logger=none")
     assert "correction_kept_stored" not in (plain / "metrics.csv").read_text().splitlines()[0]
 
 

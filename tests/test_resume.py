@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import TINY_MAZE, stop_of
+from conftest import TINY_MAZE, stop_maze_at
 
 import hrlfd.agents.discrete as maze_agents
 import hrlfd.recipes.hrl_discrete as maze
@@ -21,7 +21,8 @@ from hrlfd.cli import main
 from hrlfd.evaluate import load_run_agent
 
 # pre-training to 800, the phase change at 800, warm-up 40 transitions, the HL buffer (100) wraps around
-TINY = [*TINY_MAZE, "man_buffer=100", "checkpoint_every=400", "logger=none", "algo=rbrs"]
+EXTRA = ["man_buffer=100", "checkpoint_every=400", "logger=none", "algo=rbrs"]
+TINY = [*TINY_MAZE, *EXTRA]
 
 
 def rows(run_dir: Path, drop=("wall_s",)) -> list[dict[str, str]]:
@@ -36,24 +37,15 @@ def train(run_dir: Path, *extra: str) -> int:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory) -> Path:
-    torch.set_num_threads(1)
-    run_dir = tmp_path_factory.mktemp("ref") / "run"
-    assert train(run_dir) == 0
-    return run_dir
+def reference(shared_maze_run) -> Path:
+    """The uninterrupted run every resume is compared with (shared with test_cli's rbrs run; read-only)."""
+    return shared_maze_run(*EXTRA)
 
 
-def _stop_at(monkeypatch, frames: int) -> None:
-    """Deliver a 'signal' right after the batch that reaches ``frames`` (what the real handler sets)."""
-    for name in ("_boundary",):
-        original = getattr(maze.HRLDiscreteRecipe, name)
-
-        def wrapped(self, *args, _original=original):
-            if self.frames == frames and stop_of(self).requested is None:
-                stop_of(self).requested = "SIGTERM"
-            return _original(self, *args)
-
-        monkeypatch.setattr(maze.HRLDiscreteRecipe, name, wrapped)
+@pytest.fixture(scope="module")
+def stopped(shared_maze_run) -> Path:
+    """The reference's run with ``logger=wandb``, stopped by a SIGTERM at frame 1200 (read-only: copy it)."""
+    return shared_maze_run(*EXTRA, "logger=wandb", stop_at=1200)
 
 
 def test_same_seed_same_metrics_bit_for_bit(tmp_path, reference):
@@ -97,7 +89,7 @@ def test_checkpoints_do_not_perturb_the_run(tmp_path, reference):
 def test_resume_continues_as_if_never_stopped(tmp_path, capsys, monkeypatch, reference, stop):
     run_dir = tmp_path / "run"
     with monkeypatch.context() as m:
-        _stop_at(m, stop)
+        stop_maze_at(m, stop)
         assert train(run_dir) == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"at frame {stop}" in err[0] and f"--resume {run_dir}" in err[0]
@@ -141,10 +133,14 @@ def test_real_signal_then_resume(tmp_path, reference, sig):
 
 
 def test_resume_of_a_finished_run_changes_nothing(tmp_path, capsys, reference):
-    before = (reference / "metrics.csv").read_bytes()
-    assert main(["train", "--resume", str(reference)]) == 0
+    import shutil
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(reference, run_dir)
+    before = (run_dir / "metrics.csv").read_bytes()
+    assert main(["train", "--resume", str(run_dir)]) == 0
     assert "already finished" in capsys.readouterr().err
-    assert (reference / "metrics.csv").read_bytes() == before
+    assert (run_dir / "metrics.csv").read_bytes() == before
 
 
 def test_resume_bad_inputs(tmp_path, capsys, reference):
@@ -208,13 +204,13 @@ def test_checkpoint_holds_what_a_run_needs(reference):
 
 
 # ---------------------------------------------------------------------------------------------- lock
-def test_live_run_dir_is_refused_and_stale_lock_taken_over(tmp_path, capsys, reference):
+def test_live_run_dir_is_refused_and_stale_lock_taken_over(tmp_path, capsys, reference, stopped):
+    import shutil
+
     from hrlfd.run.lock import RunLock
 
     run_dir = tmp_path / "run"
-    with pytest.MonkeyPatch.context() as m:
-        _stop_at(m, 1200)
-        assert train(run_dir) == 130
+    shutil.copytree(stopped, run_dir)
     capsys.readouterr()
     lock = run_dir / "run.lock"
     sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
@@ -271,11 +267,12 @@ def test_wandb_that_cannot_start_stops_before_training(tmp_path, capsys, monkeyp
     assert not (run_dir / "metrics.csv").exists()
 
 
-def test_wandb_resumes_the_same_run_id(tmp_path, monkeypatch):
+def test_wandb_resumes_the_same_run_id(tmp_path, stopped):
+    import shutil
+
     run_dir = tmp_path / "run"
-    with monkeypatch.context() as m:
-        _stop_at(m, 1200)
-        assert train(run_dir, "logger=wandb") == 130
+    shutil.copytree(stopped, run_dir)
+    assert [int(r["frames"]) for r in rows(run_dir)] == [880]  # stopped mid-run
     assert main(["train", "--resume", str(run_dir)]) == 0
     wandb_id = json.loads((run_dir / "run.json").read_text())["wandb_id"]
     runs = sorted((run_dir / "wandb").glob("offline-run-*"))
@@ -289,7 +286,7 @@ def test_multiprocess_collector_run_resumes_without_gaps(tmp_path, reference):
     ended), and the run's clock goes on."""
     run_dir = tmp_path / "run"
     with pytest.MonkeyPatch.context() as m:
-        _stop_at(m, 1200)
+        stop_maze_at(m, 1200)
         assert train(run_dir, "num_workers=1") == 130
     before = rows(run_dir, drop=())
     assert [int(r["frames"]) for r in before] == [880]
@@ -339,7 +336,7 @@ def test_resume_with_off_policy_correction_is_exact(tmp_path, capsys, monkeypatc
     assert train(tmp_path / "ref", *extra) == 0
     run_dir = tmp_path / "run"
     with monkeypatch.context() as m:
-        _stop_at(m, 1520)
+        stop_maze_at(m, 1520)
         assert train(run_dir, *extra) == 130
     capsys.readouterr()
     state = ckpt.load_checkpoint(run_dir)
