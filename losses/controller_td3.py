@@ -95,13 +95,26 @@ class ControllerTD3Loss(GoalTD3Loss):
         return self.potential(observation, subgoal, action).unsqueeze(-1)
 
     @torch.no_grad()
+    def store_potential(self, rows: TensorDictBase) -> TensorDictBase:
+        """Φ(s_t, g_t, a_t) of transitions entering the replay buffer, written as ``potential``: a write-time
+        transform of TorchRL's replay buffer (``append_transform(loss.store_potential, invert=True)``). Φ is fixed
+        by the demonstration and the stored (s_t, g_t, a_t) are never relabelled, so each row's Φ is computed
+        once instead of at every sample of it; :meth:`shaping_reward` reads it where present."""
+        if self.shaping_on:
+            s, g = rows.get(self.tensor_keys.observation), rows.get(self.tensor_keys.subgoal)
+            rows.set("potential", self.demo_potential(s, g, rows.get(self.tensor_keys.action)))
+        return rows
+
+    @torch.no_grad()
     def shaping_reward(
         self, tensordict: TensorDictBase, next_action: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         r"""(λF^D, Φ(s, g, a)) per sample, F^D = γ_l(1 − d)Φ(s', g', a') − Φ(s, g, a), a' = π'(s̄', g')
         (``next_action`` when the caller has it)."""
-        s, g = tensordict.get(self.tensor_keys.observation), tensordict.get(self.tensor_keys.subgoal)
-        phi = self.demo_potential(s, g, tensordict.get(self.tensor_keys.action))
+        phi = tensordict.get("potential", None)  # stored at insertion (:meth:`store_potential`)
+        if phi is None:
+            s, g = tensordict.get(self.tensor_keys.observation), tensordict.get(self.tensor_keys.subgoal)
+            phi = self.demo_potential(s, g, tensordict.get(self.tensor_keys.action))
         if not self.shaping_on:
             return torch.zeros_like(phi), phi
         nxt = self.next_inputs(tensordict)

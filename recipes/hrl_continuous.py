@@ -124,6 +124,8 @@ class HRLContinuousRecipe:
         self.opts = make_optimizers(cfg, self.losses)
         self.replays = continuous_forger_replays(cfg, demo, device) if cfg.demo_replay else None
         self.rbs = make_buffers(cfg, device, self.replays)
+        if self.replays is None and self.losses.controller.shaping_on:  # Φ(s_t, g_t, a_t) once per stored row
+            self.rbs["ll_buffer"].append_transform(self.losses.controller.store_potential, invert=True)
         if cfg.off_policy_correction:
             self.rbs["hl_buffer"].append_transform(correction_transform(cfg, self.losses))
         self.graph = AdjacencyGraph(cfg.k, task.goal_dim, capacity=cfg.adj_capacity)

@@ -312,3 +312,39 @@ def test_td3_actor_maximises_q_plus_lambda_phi_at_its_own_action(lookahead):
         assert abs(sum(stored) - sum(phis)) > 1e-2  # Φ at the stored actions would read otherwise
     else:
         assert "lookahead_potential" not in meta
+
+
+def test_td3_phi_stored_at_insertion_is_the_hand_phi_and_the_critic_loss_is_unchanged():
+    """``store_potential`` as a write-time transform of TorchRL's replay buffer: every stored row carries
+    Φ(s_t, g_t, a_t) by hand; the value loss on a sample reads it (the potential runs only at s') and equals the
+    value loss that computes Φ(s_t, g_t, a_t) itself."""
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    loss, td = _td3(True), _td3_batch()
+    td["next"] = TensorDict(
+        {
+            "observation": td["observation"].flip(0),
+            "subgoal": td["subgoal"].flip(0),
+            "intrinsic_reward": torch.linspace(-1, 0, B)[:, None],
+            "terminated": torch.tensor([False, False, True, False, False])[:, None],
+        },
+        batch_size=[B],
+    )
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10), batch_size=B)
+    rb.append_transform(loss.store_potential, invert=True)
+    rb.extend(td.clone())
+    stored = rb.storage[:B]
+    s, g, a = td["observation"].tolist(), td["subgoal"].tolist(), td["action"].tolist()
+    by_hand = torch.tensor([[_td3_phi_and_grad(s[i], g[i], a[i])[0]] for i in range(B)])
+    torch.testing.assert_close(stored["potential"], by_hand)
+    calls = []
+    loss.potential.register_forward_hook(lambda _m, args, _out: calls.append(args[0].shape[0]))
+    torch.manual_seed(0)
+    with_stored, meta = loss.value_loss(stored)
+    assert calls == [B]  # Φ at (s', g', a') only
+    torch.manual_seed(0)
+    computed, meta2 = loss.value_loss(td)
+    assert calls == [B, B, B]
+    torch.testing.assert_close(with_stored, computed)
+    torch.testing.assert_close(meta["demo_potential"], by_hand.mean())
+    torch.testing.assert_close(meta["shaping_reward"], meta2["shaping_reward"])
