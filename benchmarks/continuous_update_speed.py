@@ -5,7 +5,7 @@ Every ``--run NAME=PYTHON`` is an interpreter with hrlfd installed; a baseline i
 with its own virtual environment. In a child process of each, the script builds the ``ant_maze`` recipe's agent,
 losses, optimizers and replay buffers with the recipe module's own builders (``make_agent``, ``make_losses``,
 ``make_optimizers``, ``make_buffers``, ``correction_transform``), applies the allocator settings ``hrlfd train``
-applies where the install has them, fills both buffers with ``--frames`` frames that the untrained policy collects
+applies and the controller's write-time Φ where the install has them, fills both buffers with ``--frames`` frames that the untrained policy collects
 in the recipe's env, then times ``--iters`` controller steps (``hrlfd.training.controller_td3_step``) and manager
 steps (``manager_update``, correction included: it is the manager buffer's sample-time transform). Each figure is
 the median over ``--rounds`` rounds, and the order of the installs alternates every round (A B, B A, …) so that a
@@ -61,6 +61,9 @@ def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -
     opts = make_optimizers(cfg, losses)
     rbs = make_buffers(cfg, device)
     rbs["hl_buffer"].append_transform(correction_transform(cfg, losses))
+    store = getattr(losses.controller, "store_potential", None)  # as the recipe does, where the install has it
+    if store is not None and losses.controller.shaping_on:
+        rbs["ll_buffer"].append_transform(store, invert=True)
     env = make_env(cfg, cfg.num_envs, seed)
     collected = 0
     with torch.no_grad():
