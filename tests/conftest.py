@@ -65,8 +65,9 @@ TINY_METAWORLD = [
     "device=cpu",
 ]
 
-#: The modules that take longest, in that order, run first: with ``-n auto --dist loadfile`` (pyproject) each xdist
-#: worker takes the next whole module when it is free, so longest-first lets the workers finish together.
+#: The modules that take longest, in that order, run first: xdist (``-n auto --dist worksteal``, pyproject) hands
+#: each worker a share of the queue in order and lets a free one steal from the other's tail, so longest-first
+#: leaves short tests for the end, where the two workers even out.
 LONGEST_FIRST = (
     "test_resume.py",
     "test_metaworld_agent.py",
