@@ -61,7 +61,9 @@ def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -
     opts = make_optimizers(cfg, losses)
     rbs = make_buffers(cfg, device)
     rbs["hl_buffer"].append_transform(correction_transform(cfg, losses))
-    store = getattr(losses.controller, "store_potential", None)  # as the recipe does, where the install has it
+    store = getattr(
+        losses.controller, "store_potential", None
+    )  # as the recipe does, where the install has it
     if store is not None and losses.controller.shaping_on:
         rbs["ll_buffer"].append_transform(store, invert=True)
     env = make_env(cfg, cfg.num_envs, seed)

@@ -54,6 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from hrlfd.sweep import stats
+from hrlfd.sweep.report import frames_label, interval_label
 from hrlfd.sweep.stats import final_value, seeds_label
 from hrlfd.sweep.stats import json_safe as _json_num
 
@@ -269,17 +270,6 @@ def summarize_config(
 
 
 # ------------------------------------------------------------------------------------------------------ output
-def _k(frames: float) -> str:
-    if math.isinf(frames) or math.isnan(frames):
-        return "∞" if math.isinf(frames) else "–"
-    return f"{frames / 1000:.{0 if frames >= 10_000 else 1}f}k"
-
-
-def _ci(est: tuple[float, float, float], fmt) -> str:
-    point, lo, hi = est
-    return "–" if math.isnan(point) else f"{fmt(point)} [{fmt(lo)}, {fmt(hi)}]"
-
-
 def table_row(name: str, s: Mapping[str, Any], demo: str) -> str:
     n = len(s["seeds"])
     stab = "–" if math.isnan(s["stability_worst"]) else f"{s['stability_worst']:.2f} ({s['stability_seeds']})"
@@ -289,9 +279,9 @@ def table_row(name: str, s: Mapping[str, Any], demo: str) -> str:
         steps_txt += f" ({s['final_success_steps_seeds']}/{n})"
     med = s["median_frames_to_threshold"]
     return (
-        f"| {name} | {n} ({seeds_label(s['seeds'])}) | {'∞ (not reached)' if math.isinf(med) else _k(med)} | "
-        f"{s['reached']}/{n} | {_ci(s['iqm_frames_to_threshold'], _k)} | "
-        f"{_ci(s['iqm_final_reward'], lambda v: f'{v:.2f}')} | {stab} | {steps_txt} | {demo} | "
+        f"| {name} | {n} ({seeds_label(s['seeds'])}) | {'∞ (not reached)' if math.isinf(med) else frames_label(med)} | "
+        f"{s['reached']}/{n} | {interval_label(s['iqm_frames_to_threshold'], frames_label)} | "
+        f"{interval_label(s['iqm_final_reward'], lambda v: f'{v:.2f}')} | {stab} | {steps_txt} | {demo} | "
         f"{'–' if math.isnan(s['fps_median']) else format(s['fps_median'], '.0f')} |"
     )
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -43,17 +43,29 @@ def group_trials(trials: Sequence[Trial]) -> dict[str, list[Trial]]:
     return {config_label(ts[0]): ts for ts in groups.values()}
 
 
-def _fmt(x: float, frames: bool) -> str:
+def frames_label(x: float) -> str:
+    """Frames as ``"420k"`` (one decimal below 10k), ``"∞"`` for never, ``"–"`` for no value."""
     if math.isnan(x):
         return "–"
     if math.isinf(x):
         return "∞"
-    return f"{x / 1000:.{0 if x >= 10_000 else 1}f}k" if frames else f"{x:.3g}"
+    return f"{x / 1000:.{0 if x >= 10_000 else 1}f}k"
+
+
+def interval_label(est: Sequence[float], fmt: Callable[[float], str]) -> str:
+    """(point, low, high) as ``"point [low, high]"`` through ``fmt``; ``"–"`` without a point."""
+    point, lo, hi = est
+    return "–" if math.isnan(point) else f"{fmt(point)} [{fmt(lo)}, {fmt(hi)}]"
+
+
+def _fmt(x: float, frames: bool) -> str:
+    if frames or math.isnan(x) or math.isinf(x):
+        return frames_label(x)
+    return f"{x:.3g}"
 
 
 def _ci(est: Sequence[float], frames: bool) -> str:
-    point, lo, hi = est
-    return "–" if math.isnan(point) else f"{_fmt(point, frames)} [{_fmt(lo, frames)}, {_fmt(hi, frames)}]"
+    return interval_label(est, lambda x: _fmt(x, frames))
 
 
 def report(
