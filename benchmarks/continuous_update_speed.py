@@ -31,14 +31,7 @@ from pathlib import Path
 def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -> dict[str, float]:
     import torch
 
-    from hrlfd.agents.continuous import (
-        correction_transform,
-        make_agent,
-        make_buffers,
-        make_losses,
-        make_optimizers,
-        manager_update,
-    )
+    import hrlfd.agents.continuous as family
     from hrlfd.data.buffers import flat_batches, high_level_transitions, low_level_transitions
     from hrlfd.recipes.hrl_continuous import load_task_demo, make_env
     from hrlfd.registry import build_config
@@ -56,11 +49,11 @@ def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -
         "ant_maze", [f"algo={algo}", f"demo={demo}", f"seed={seed}", "logger=none", "device=cpu"]
     )
     device = torch.device("cpu")
-    agent = make_agent(cfg, device)
-    losses = make_losses(cfg, agent, load_task_demo(cfg, cfg.demo), device)
-    opts = make_optimizers(cfg, losses)
-    rbs = make_buffers(cfg, device)
-    rbs["hl_buffer"].append_transform(correction_transform(cfg, losses))
+    agent = family.make_agent(cfg, device)
+    losses = family.make_losses(cfg, agent, load_task_demo(cfg, cfg.demo), device)
+    opts = family.make_optimizers(cfg, losses)
+    rbs = family.make_buffers(cfg, device)
+    rbs["hl_buffer"].append_transform(family.correction_transform(cfg, losses))
     store = getattr(
         losses.controller, "store_potential", None
     )  # as the recipe does, where the install has it
@@ -90,7 +83,7 @@ def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -
         controller_td3_step(losses, opts, rbs["ll_buffer"].sample(), cfg.ctrl_tau, "benchmark")
 
     def manager():
-        manager_update(losses, opts, rbs["hl_buffer"].sample(), cfg, "benchmark")
+        family.manager_update(losses, opts, rbs["hl_buffer"].sample(), cfg, "benchmark")
 
     return {
         "controller_ms": time_steps(controller),
