@@ -198,8 +198,12 @@ def shared_maze_run(tmp_path_factory, request):
         run_dir = root / key
         with FileLock(str(root / f"{key}.lock")):
             if not (root / f"{key}.done").is_file():
-                torch.set_num_threads(1)
+                import shutil
+
                 from hrlfd.cli import main
+
+                torch.set_num_threads(1)
+                shutil.rmtree(run_dir, ignore_errors=True)  # what an earlier, failed attempt left
 
                 out = io.StringIO()
                 with pytest.MonkeyPatch.context() as m, contextlib.redirect_stdout(out):
