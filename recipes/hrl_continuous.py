@@ -53,6 +53,7 @@ from hrlfd.agents.continuous import (
 from hrlfd.agents.forger import continuous_forger_replays
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.data.buffers import flat_batches, high_level_transitions, low_level_transitions, segment_end_miss
+from hrlfd.errors import HrlfdError
 from hrlfd.evaluate import evaluate
 from hrlfd.numerics import check_loss, check_params
 from hrlfd.run.logging import Means, phase_times, progress_bar, system_row
@@ -151,6 +152,19 @@ class HRLContinuousRecipe:
         for name, replay in (self.replays or {}).items():
             replay.load_state_dict(state["forger"][name])
         load_run_state(self, state)
+        self._require_stored_potentials()
+
+    def _require_stored_potentials(self) -> None:
+        """Refuse, in one line, a checkpoint whose controller rows lack their stored Φ(s_t, g_t, a_t) (saved by a
+        version that computed Φ at every sample): TorchRL's storage would give those rows zeros for the new key."""
+        rb = self.rbs["ll_buffer"]
+        if self.replays is not None or not self.losses.controller.shaping_on or len(rb) == 0:
+            return
+        if "potential" not in rb.storage.get(torch.arange(1)).keys():
+            raise HrlfdError(
+                f"run '{self.run_dir}' was saved by an earlier version of hrlfd (its controller's replay buffer "
+                "holds no stored similarity potential): it cannot be resumed"
+            )
 
     def save_checkpoint(self, collector=None) -> None:
         self.checkpointer.save(self.frames, checked_state(self, collector), self.buffers())

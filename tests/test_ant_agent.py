@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import TINY_ANT, stop_of
+from conftest import TINY_ANT, assert_one_line_error, run_cli, stop_of
 from tensordict import TensorDict
 from torch import nn
 
@@ -509,3 +509,28 @@ def test_adjacency_rounds_follow_the_buffer_and_one_optional_early_round():
     assert due(early, 59_800, 60_000, 50_000)
     with pytest.raises(HrlfdError, match="adj_first_frames"):
         build_config("ant_maze", ["algo=hrac", "adj_first_frames=-1"])
+
+
+def test_a_checkpoint_without_stored_potentials_is_refused_in_one_line(tmp_path, monkeypatch, maze_demo):
+    """A checkpoint whose controller rows lack Φ(s_t, g_t, a_t) (as a version that computed Φ at every sample saved
+    them) is refused at resume in one line, not resumed with the zeros the storage would give the missing key."""
+    from hrlfd.losses.controller_td3 import ControllerTD3Loss
+
+    extra = ["algo=rbrs", f"demo={maze_demo}", "rollout_len=25"]
+    run_dir = tmp_path / "run"
+    original = continuous.HRLContinuousRecipe._boundary
+
+    def stop_at_300(self, collector):
+        if self.frames == 300 and stop_of(self).requested is None:
+            stop_of(self).requested = "SIGTERM"
+        return original(self, collector)
+
+    with monkeypatch.context() as m:
+        m.setattr(ControllerTD3Loss, "store_potential", lambda self, rows: rows)  # nothing stored
+        m.setattr(continuous.HRLContinuousRecipe, "_boundary", stop_at_300)
+        with pytest.raises(KeyboardInterrupt, match="at frame 300"):
+            continuous.train(_cfg("ant_maze", run_dir, *extra))
+    before = (run_dir / "metrics.csv").read_bytes()
+    code, err = run_cli(["train", "--resume", str(run_dir)])
+    assert_one_line_error(code, err, "was saved by an earlier version of hrlfd")
+    assert "stored similarity potential" in err and (run_dir / "metrics.csv").read_bytes() == before
