@@ -156,18 +156,24 @@ def maze_corridor_demo(**changes):
     return Demonstration(**fields)
 
 
-def stop_maze_at(monkeypatch, frames: int) -> None:
-    """Deliver a 'signal' right after the Maze batch that reaches ``frames`` (what the real handler sets)."""
-    import hrlfd.recipes.hrl_discrete as maze
-
-    original = maze.HRLDiscreteRecipe._boundary
+def stop_run_at(monkeypatch, recipe_cls, frames: int) -> None:
+    """Deliver a 'signal' right after the batch of ``recipe_cls`` that reaches ``frames`` (what the real handler
+    sets)."""
+    original = recipe_cls._boundary
 
     def wrapped(self, *args):
         if self.frames == frames and stop_of(self).requested is None:
             stop_of(self).requested = "SIGTERM"
         return original(self, *args)
 
-    monkeypatch.setattr(maze.HRLDiscreteRecipe, "_boundary", wrapped)
+    monkeypatch.setattr(recipe_cls, "_boundary", wrapped)
+
+
+def stop_maze_at(monkeypatch, frames: int) -> None:
+    """:func:`stop_run_at` for the Maze recipe."""
+    import hrlfd.recipes.hrl_discrete as maze
+
+    stop_run_at(monkeypatch, maze.HRLDiscreteRecipe, frames)
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import TINY_ANT, assert_one_line_error, run_cli, stop_of
+from conftest import TINY_ANT, assert_one_line_error, run_cli, stop_run_at
 from tensordict import TensorDict
 from torch import nn
 
@@ -422,15 +422,8 @@ def test_ant_maze_resume_equals_uninterrupted(tmp_path, monkeypatch, maze_demo):
     extra = ["algo=rbrs", f"demo={maze_demo}", "rollout_len=25"]
     reference = continuous.train(_cfg("ant_maze", tmp_path / "ref", *extra))
     run_dir = tmp_path / "run"
-    original = continuous.HRLContinuousRecipe._boundary
-
-    def stop_at_300(self, collector):
-        if self.frames == 300 and stop_of(self).requested is None:
-            stop_of(self).requested = "SIGTERM"  # what the real handler sets
-        return original(self, collector)
-
     with monkeypatch.context() as m:
-        m.setattr(continuous.HRLContinuousRecipe, "_boundary", stop_at_300)
+        stop_run_at(m, continuous.HRLContinuousRecipe, 300)
         with pytest.raises(KeyboardInterrupt, match="at frame 300"):
             continuous.train(_cfg("ant_maze", run_dir, *extra))
     assert [int(r["frames"]) for r in rows(run_dir)] == [200]
@@ -518,16 +511,9 @@ def test_a_checkpoint_without_stored_potentials_is_refused_in_one_line(tmp_path,
 
     extra = ["algo=rbrs", f"demo={maze_demo}", "rollout_len=25"]
     run_dir = tmp_path / "run"
-    original = continuous.HRLContinuousRecipe._boundary
-
-    def stop_at_300(self, collector):
-        if self.frames == 300 and stop_of(self).requested is None:
-            stop_of(self).requested = "SIGTERM"
-        return original(self, collector)
-
     with monkeypatch.context() as m:
         m.setattr(ControllerTD3Loss, "store_potential", lambda self, rows: rows)  # nothing stored
-        m.setattr(continuous.HRLContinuousRecipe, "_boundary", stop_at_300)
+        stop_run_at(m, continuous.HRLContinuousRecipe, 300)
         with pytest.raises(KeyboardInterrupt, match="at frame 300"):
             continuous.train(_cfg("ant_maze", run_dir, *extra))
     before = (run_dir / "metrics.csv").read_bytes()

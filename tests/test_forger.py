@@ -6,7 +6,7 @@ import csv
 
 import pytest
 import torch
-from conftest import TINY_MAZE, assert_one_line_error, maze_corridor_demo, run_cli, stop_of
+from conftest import TINY_MAZE, assert_one_line_error, maze_corridor_demo, run_cli, stop_run_at
 from tensordict import TensorDict
 from torch import nn
 
@@ -247,16 +247,9 @@ def test_a_forger_run_resumes_exactly_across_the_demo_share_and_the_forgetting(t
     ref = _metrics(tmp_path / "ref")
     shares = [float(r["demo_share"]) for r in ref if r["demo_share"]]
     assert shares[0] == 1.0 and 0 < shares[-1] < 1  # the imitation phase, then batches of both buffers
-    original = maze.HRLDiscreteRecipe._boundary
-
-    def stop_at_1760(self, *args):
-        if self.frames == 1760 and stop_of(self).requested is None:
-            stop_of(self).requested = "SIGTERM"
-        return original(self, *args)
-
     run_dir = tmp_path / "run"
     with monkeypatch.context() as m:
-        m.setattr(maze.HRLDiscreteRecipe, "_boundary", stop_at_1760)
+        stop_run_at(m, maze.HRLDiscreteRecipe, 1760)
         assert main(["train", "maze", *TINY, *extra, f"run_dir={run_dir}"]) == 130
     capsys.readouterr()
     state = torch.load(run_dir / "checkpoint" / "state.pt", weights_only=True)

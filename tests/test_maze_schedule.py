@@ -6,7 +6,7 @@ import csv
 from pathlib import Path
 
 import pytest
-from conftest import TINY_MAZE, stop_of
+from conftest import TINY_MAZE, stop_run_at
 
 import hrlfd.recipes.hrl_discrete as maze
 from hrlfd.cli import main
@@ -128,15 +128,8 @@ def test_the_episode_layout_resumes_as_if_never_stopped(tmp_path, capsys, monkey
             return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
 
     assert main(["train", "maze", *extra, f"run_dir={tmp_path / 'ref'}"]) == 0
-    original = maze.HRLDiscreteRecipe._boundary
-
-    def stop_at_1520(self, *args):
-        if self.frames == 1520 and stop_of(self).requested is None:
-            stop_of(self).requested = "SIGTERM"
-        return original(self, *args)
-
     with monkeypatch.context() as m:
-        m.setattr(maze.HRLDiscreteRecipe, "_boundary", stop_at_1520)
+        stop_run_at(m, maze.HRLDiscreteRecipe, 1520)
         assert main(["train", "maze", *extra, f"run_dir={tmp_path / 'run'}"]) == 130
     capsys.readouterr()
     assert main(["train", "--resume", str(tmp_path / "run")]) == 0

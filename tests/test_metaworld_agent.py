@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import TINY_METAWORLD, stop_of
+from conftest import TINY_METAWORLD, stop_run_at
 from torchrl.envs import check_env_specs
 
 import hrlfd.recipes.hrl_continuous as continuous
@@ -229,15 +229,8 @@ def test_drawer_open_resume_equals_uninterrupted(tmp_path, monkeypatch, demos):
 
     reference = continuous.train(cfg(tmp_path / "ref"))
     run_dir = tmp_path / "run"
-    original = continuous.HRLContinuousRecipe._boundary
-
-    def stop_at_90(self, collector):
-        if self.frames == 90 and stop_of(self).requested is None:
-            stop_of(self).requested = "SIGTERM"
-        return original(self, collector)
-
     with monkeypatch.context() as m:
-        m.setattr(continuous.HRLContinuousRecipe, "_boundary", stop_at_90)
+        stop_run_at(m, continuous.HRLContinuousRecipe, 90)
         with pytest.raises(KeyboardInterrupt, match="at frame 90"):
             continuous.train(cfg(run_dir))
     assert [int(r["frames"]) for r in rows(run_dir)] == [75]
@@ -265,15 +258,8 @@ def test_drawer_open_forger_mixes_the_demo_into_both_levels_and_resumes_exactly(
         assert shares[0] > shares[-1] >= 0, (level, shares)
     assert float(got[0]["loss_controller_bc"]) > 0 and float(got[0]["loss_manager_bc"]) > 0
     run_dir = tmp_path / "run"
-    original = continuous.HRLContinuousRecipe._boundary
-
-    def stop_at_90(self, collector):
-        if self.frames == 90 and stop_of(self).requested is None:
-            stop_of(self).requested = "SIGTERM"
-        return original(self, collector)
-
     with monkeypatch.context() as m:
-        m.setattr(continuous.HRLContinuousRecipe, "_boundary", stop_at_90)
+        stop_run_at(m, continuous.HRLContinuousRecipe, 90)
         with pytest.raises(KeyboardInterrupt, match="at frame 90"):
             continuous.train(cfg(run_dir))
     saved = load_config(run_dir)

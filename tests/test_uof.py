@@ -6,7 +6,7 @@ import math
 
 import pytest
 import torch
-from conftest import maze_corridor_demo, stop_of
+from conftest import maze_corridor_demo, stop_run_at
 from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torch import nn
@@ -203,16 +203,9 @@ def _rows(run_dir) -> list[dict[str, str]]:
 def test_a_uof_run_resumes_exactly_and_evaluates(tmp_path, capsys, monkeypatch):
     argv = [*RUN, "demo=maze_q4", "frames=1600", "eval_every=400", "checkpoint_every=400", "uof_batch=32"]
     assert main([*argv, f"run_dir={tmp_path / 'ref'}"]) == 0
-    original = maze.HRLDiscreteRecipe._boundary
-
-    def stop_at_1000(self, *args):
-        if self.frames == 1000 and stop_of(self).requested is None:
-            stop_of(self).requested = "SIGTERM"
-        return original(self, *args)
-
     run_dir = tmp_path / "run"
     with monkeypatch.context() as m:
-        m.setattr(maze.HRLDiscreteRecipe, "_boundary", stop_at_1000)
+        stop_run_at(m, maze.HRLDiscreteRecipe, 1000)
         assert main([*argv, f"run_dir={run_dir}"]) == 130
     assert main(["train", "--resume", str(run_dir)]) == 0
     ref = _rows(tmp_path / "ref")
