@@ -43,7 +43,7 @@ class ControllerTD3Loss(GoalTD3Loss):
         td3_kwargs: as :class:`GoalTD3Loss` (gamma = γ_l, policy_noise, noise_clip, action bounds, …).
 
     Keys (``set_keys``): ``reward`` (default ``"intrinsic_reward"``), ``terminated``, ``replan``, ``action``,
-    ``observation``, ``subgoal``.
+    ``observation``, ``subgoal``, ``potential`` (Φ(s_t, g_t, a_t) stored by :meth:`store_potential`).
     """
 
     @dataclass
@@ -52,6 +52,7 @@ class ControllerTD3Loss(GoalTD3Loss):
         replan: NestedKey = "replan"
         observation: NestedKey = "observation"
         subgoal: NestedKey = "subgoal"
+        potential: NestedKey = "potential"
 
     default_keys = _AcceptedKeys
     out_keys = [*GoalTD3Loss.out_keys, "shaping_reward", "demo_potential"]
@@ -102,7 +103,7 @@ class ControllerTD3Loss(GoalTD3Loss):
         once instead of at every sample of it; :meth:`shaping_reward` reads it where present."""
         if self.shaping_on:
             s, g = rows.get(self.tensor_keys.observation), rows.get(self.tensor_keys.subgoal)
-            rows.set("potential", self.demo_potential(s, g, rows.get(self.tensor_keys.action)))
+            rows.set(self.tensor_keys.potential, self.demo_potential(s, g, rows.get(self.tensor_keys.action)))
         return rows
 
     @torch.no_grad()
@@ -111,7 +112,9 @@ class ControllerTD3Loss(GoalTD3Loss):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         r"""(λF^D, Φ(s, g, a)) per sample, F^D = γ_l(1 − d)Φ(s', g', a') − Φ(s, g, a), a' = π'(s̄', g')
         (``next_action`` when the caller has it)."""
-        phi = tensordict.get("potential", None)  # stored at insertion (:meth:`store_potential`)
+        phi = tensordict.get(
+            self.tensor_keys.potential, None
+        )  # stored at insertion (:meth:`store_potential`)
         if phi is None:
             s, g = tensordict.get(self.tensor_keys.observation), tensordict.get(self.tensor_keys.subgoal)
             phi = self.demo_potential(s, g, tensordict.get(self.tensor_keys.action))

@@ -125,7 +125,7 @@ class HRLContinuousRecipe:
         self.opts = make_optimizers(cfg, self.losses)
         self.replays = continuous_forger_replays(cfg, demo, device) if cfg.demo_replay else None
         self.rbs = make_buffers(cfg, device, self.replays)
-        if self.replays is None and self.losses.controller.shaping_on:  # Φ(s_t, g_t, a_t) once per stored row
+        if self.stores_potential:
             self.rbs["ll_buffer"].append_transform(self.losses.controller.store_potential, invert=True)
         if cfg.off_policy_correction:
             self.rbs["hl_buffer"].append_transform(correction_transform(cfg, self.losses))
@@ -154,13 +154,16 @@ class HRLContinuousRecipe:
         load_run_state(self, state)
         self._require_stored_potentials()
 
+    @property
+    def stores_potential(self) -> bool:
+        """Whether the controller's rows carry Φ(s_t, g_t, a_t) from insertion (the shaping on, no ForgER replay)."""
+        return self.replays is None and self.losses.controller.shaping_on
+
     def _require_stored_potentials(self) -> None:
         """Refuse, in one line, a checkpoint whose controller rows lack their stored Φ(s_t, g_t, a_t) (saved by a
         version that computed Φ at every sample): TorchRL's storage would give those rows zeros for the new key."""
-        rb = self.rbs["ll_buffer"]
-        if self.replays is not None or not self.losses.controller.shaping_on or len(rb) == 0:
-            return
-        if "potential" not in rb.storage.get(torch.arange(1)).keys():
+        rb, key = self.rbs["ll_buffer"], self.losses.controller.tensor_keys.potential
+        if self.stores_potential and len(rb) and key not in rb.storage.get(torch.arange(1)).keys():
             raise HrlfdError(
                 f"run '{self.run_dir}' was saved by an earlier version of hrlfd (its controller's replay buffer "
                 "holds no stored similarity potential): it cannot be resumed"
