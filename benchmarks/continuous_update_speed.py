@@ -2,11 +2,10 @@
 manager's TD3 update with HIRO's off-policy correction, in ms per update.
 
 Every ``--run NAME=PYTHON`` is an interpreter with hrlfd installed; a baseline is an older commit's git worktree
-with its own virtual environment. In a child process of each, the script builds the ``ant_maze`` recipe's agent,
-losses, optimizers and replay buffers with the recipe module's own builders (``make_agent``, ``make_losses``,
-``make_optimizers``, ``make_buffers``, ``correction_transform``), applies the allocator settings ``hrlfd train``
-applies and the controller's write-time Φ where the install has them, fills both buffers with ``--frames`` frames that the untrained policy collects
-in the recipe's env, then times ``--iters`` controller steps (``hrlfd.training.controller_td3_step``) and manager
+with its own virtual environment. In a child process of each, the script sets up the ``ant_maze`` recipe
+(``HRLContinuousRecipe.setup``: the agent, losses, optimizers and replay buffers with the transforms a run has),
+applies the allocator settings ``hrlfd train`` applies where the install has them, fills both buffers with
+``--frames`` frames that the untrained policy collects in the recipe's env, then times ``--iters`` controller steps (``hrlfd.training.controller_td3_step``) and manager
 steps (``manager_update``, correction included: it is the manager buffer's sample-time transform). Each figure is
 the median over ``--rounds`` rounds, and the order of the installs alternates every round (A B, B A, …) so that a
 change in the machine's load falls on both alike. One torch thread. Prints each round, the medians and every
@@ -33,7 +32,7 @@ def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -
 
     import hrlfd.agents.continuous as family
     from hrlfd.data.buffers import flat_batches, high_level_transitions, low_level_transitions
-    from hrlfd.recipes.hrl_continuous import load_task_demo, make_env
+    from hrlfd.recipes.hrl_continuous import HRLContinuousRecipe, load_task_demo, make_env
     from hrlfd.registry import build_config
     from hrlfd.training import controller_td3_step
 
@@ -48,17 +47,11 @@ def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -
     cfg = build_config(
         "ant_maze", [f"algo={algo}", f"demo={demo}", f"seed={seed}", "logger=none", "device=cpu"]
     )
-    device = torch.device("cpu")
-    agent = family.make_agent(cfg, device)
-    losses = family.make_losses(cfg, agent, load_task_demo(cfg, cfg.demo), device)
-    opts = family.make_optimizers(cfg, losses)
-    rbs = family.make_buffers(cfg, device)
-    rbs["hl_buffer"].append_transform(family.correction_transform(cfg, losses))
-    store = getattr(
-        losses.controller, "store_potential", None
-    )  # as the recipe does, where the install has it
-    if store is not None and losses.controller.shaping_on:
-        rbs["ll_buffer"].append_transform(store, invert=True)
+    recipe = HRLContinuousRecipe(
+        cfg, Path(tempfile.mkdtemp()), torch.device("cpu"), load_task_demo(cfg, cfg.demo)
+    )
+    recipe.setup()  # the run's agent, losses, optimizers and buffers, with their transforms, as `hrlfd train` has
+    agent, losses, opts, rbs = recipe.agent, recipe.losses, recipe.opts, recipe.rbs
     env = make_env(cfg, cfg.num_envs, seed)
     collected = 0
     with torch.no_grad():
