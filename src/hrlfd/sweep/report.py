@@ -58,14 +58,9 @@ def interval_label(est: Sequence[float], fmt: Callable[[float], str]) -> str:
     return "–" if math.isnan(point) else f"{fmt(point)} [{fmt(lo)}, {fmt(hi)}]"
 
 
-def _fmt(x: float, frames: bool) -> str:
-    if frames or math.isnan(x) or math.isinf(x):
-        return frames_label(x)
-    return f"{x:.3g}"
-
-
-def _ci(est: Sequence[float], frames: bool) -> str:
-    return interval_label(est, lambda x: _fmt(x, frames))
+def value_label(x: float) -> str:
+    """A metric's value to 3 significant digits, ``"∞"`` / ``"–"`` as :func:`frames_label`."""
+    return frames_label(x) if math.isnan(x) or math.isinf(x) else f"{x:.3g}"
 
 
 def report(
@@ -106,9 +101,9 @@ def report(
         ]
         med = s["median_frames_to_target"]
         rows_md.append(
-            f"| {label} | {len(s['seeds'])} of {len(ts)} ({seeds_label(s['seeds'])}) | {_fmt(med, True)} | "
-            f"{s['reached']}/{len(s['seeds'])} | {_ci(s['iqm_frames_to_target'], True)} | "
-            f"{_ci(s['iqm_final'], False)} | {_fmt(s['median_final'], False)} | "
+            f"| {label} | {len(s['seeds'])} of {len(ts)} ({seeds_label(s['seeds'])}) | {frames_label(med)} | "
+            f"{s['reached']}/{len(s['seeds'])} | {interval_label(s['iqm_frames_to_target'], frames_label)} | "
+            f"{interval_label(s['iqm_final'], value_label)} | {value_label(s['median_final'])} | "
             f"{'–' if math.isnan(s['fps_median']) else format(s['fps_median'], '.0f')} |"
         )
     head = (
