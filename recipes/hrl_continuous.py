@@ -38,6 +38,7 @@ from tensordict import TensorDict
 from torchrl import timeit
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 
+from hrlfd.agents import a2_continuous
 from hrlfd.agents.continuous import (
     ContinuousAgent,
     ContinuousConfig,
@@ -66,9 +67,24 @@ from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, Subgoal
 Config = ContinuousConfig
 
 
-def make_env(cfg: ContinuousConfig, batch: int, seed: int, *, evaluate: bool = False) -> TransformedEnv:
-    """The task's batched env (on the CPU: MuJoCo) + the two-level transforms with relative subgoals."""
+def make_env(
+    cfg: ContinuousConfig, batch: int, seed: int, *, evaluate: bool = False, schedule=None
+) -> TransformedEnv:
+    """The task's batched env (on the CPU: MuJoCo) + the two-level transforms with relative subgoals; for A²
+    (:mod:`hrlfd.agents.a2_continuous`) the waypoint transform ``schedule()`` makes in place of the manager's
+    (None: the task's goal from the first step)."""
     task = cfg.task
+    if cfg.waypoint_sequenced:
+        return TransformedEnv(
+            task.base_env(cfg, batch, seed, evaluate),
+            Compose(
+                a2_continuous.continuous_schedule(cfg, None, evaluate=True)
+                if schedule is None
+                else schedule(),
+                IntrinsicReward("distance", task.goal_dim, relative=True, scale=cfg.ctrl_rew_scale),
+                RewardSum(in_keys=["reward"]),
+            ),
+        )
     return TransformedEnv(
         task.base_env(cfg, batch, seed, evaluate),
         Compose(
@@ -121,6 +137,9 @@ class HRLContinuousRecipe:
         cfg, device, demo = self.cfg, self.device, self.demo
         self.task = task = cfg.task
         self.agent: ContinuousAgent = make_agent(cfg, device)
+        self.a2 = a2_continuous.ContinuousA2(cfg, self.agent, demo) if cfg.waypoint_sequenced else None
+        if self.a2 is not None:
+            self.agent = self.a2.agent
         self.losses = make_losses(cfg, self.agent, demo, device)
         self.opts = make_optimizers(cfg, self.losses)
         self.replays = continuous_forger_replays(cfg, demo, device) if cfg.demo_replay else None
@@ -217,7 +236,8 @@ class HRLContinuousRecipe:
         cfg = self.cfg
 
         def build(total: int, seed: int):
-            env_fn = functools.partial(make_env, cfg, cfg.num_envs, seed)
+            schedule = None if self.a2 is None else self.a2.schedule
+            env_fn = functools.partial(make_env, cfg, cfg.num_envs, seed, schedule=schedule)
             return make_collector(cfg, env_fn, self.agent.policy, total, self.device, seed)
 
         return resumed_collector(build, cfg.frames, cfg.seed, self.frames, saved)
@@ -235,7 +255,9 @@ class HRLContinuousRecipe:
                 replay.add_episodes(int(batch["next", "done"].sum()))
         with timeit("update"):
             self._updates(before)
-        if adjacency_round_due(cfg, before, self.frames, self.graph.states_since_training):
+        if self.a2 is None and adjacency_round_due(
+            cfg, before, self.frames, self.graph.states_since_training
+        ):
             with timeit("adjacency"):
                 self._train_adjacency(f"frame {self.frames}")
         if self.frames >= self.next_eval:
@@ -282,14 +304,19 @@ class HRLContinuousRecipe:
             self.manager_iteration(where, agent_share=0.0)
 
     def _store(self, batch: TensorDict) -> None:
-        """A batch's states into the graph, its steps and segments into the buffers, its episode returns and
-        segment misses into the means."""
+        """A batch's states into the graph, its steps and segments into the buffers (A²: its steps and their
+        relabelled prefixes; the success rates move), its episode returns and segment misses into the means."""
         cfg = self.cfg
         self.graph.add_batch(self.cells(batch["next", "observation"]), batch["collector", "traj_ids"])
-        self.rbs["ll_buffer"].extend(low_level_transitions(batch))
-        hl = high_level_transitions(batch, reward_scale=cfg.man_rew_scale, goal_key=self.task.goal_key)
-        if hl.numel():
-            self.rbs["hl_buffer"].extend(hl)
+        if self.a2 is not None:
+            relabelled = self.a2.relabelled(batch)
+            self.rbs["ll_buffer"].extend(torch.cat([low_level_transitions(batch), relabelled]))
+            self.means.add({**self.a2.learn(batch), "relabelled_rows": float(relabelled.numel())})
+        else:
+            self.rbs["ll_buffer"].extend(low_level_transitions(batch))
+            hl = high_level_transitions(batch, reward_scale=cfg.man_rew_scale, goal_key=self.task.goal_key)
+            if hl.numel():
+                self.rbs["hl_buffer"].extend(hl)
         done = batch["next", "done"].squeeze(-1)
         if done.any():
             self.means.add({"train_reward": batch["next", "episode_reward"][done].mean().item()})
@@ -379,6 +406,11 @@ def load_task_demo(cfg: ContinuousConfig, path):
 
     cfg.task.register_validators()
     return load_demo(path, env_id=cfg.task.env_id)
+
+
+def make_run_agent(cfg: ContinuousConfig, policy_state: dict, device: torch.device) -> ContinuousAgent:
+    """The agent whose policy a run's saved ``policy_state`` fits (A²: as many subtasks as the run had)."""
+    return a2_continuous.run_agent(cfg, make_agent(cfg, device), policy_state)
 
 
 def make_eval_env(cfg: ContinuousConfig, episodes: int, seed: int | None):

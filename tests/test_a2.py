@@ -5,7 +5,7 @@ import csv
 
 import pytest
 import torch
-from conftest import assert_one_line_error, maze_corridor_demo, run_cli, stop_run_at
+from conftest import maze_corridor_demo, stop_run_at
 from tensordict import TensorDict
 
 import hrlfd.recipes.hrl_discrete as maze
@@ -109,12 +109,6 @@ def test_subtask_attempts_are_read_where_segments_end():
     )
     index, reached = subtask_attempts(batch)
     assert index.tolist() == [0, 1] and reached.tolist() == [True, False]
-
-
-@pytest.mark.parametrize("algo", ["a2", "uof"])
-def test_a2_and_uof_are_refused_on_the_continuous_recipes_in_one_line(algo):
-    code, err = run_cli(["train", "drawer_open", f"algo={algo}", "demo=x.pt"])
-    assert_one_line_error(code, err, f"algo={algo} is built for the maze recipe only")
 
 
 # ---------------------------------------------------------------------------------------------- runs

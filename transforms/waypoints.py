@@ -10,6 +10,12 @@ writes the goal in force as ``subgoal`` (absolute w_j, or w_j − φ(s) for rela
 controller's segment returns are cut. Reaching w_j: :math:`\lVert\phi(s_{t+1}) - w_j\rVert \le \rho` (∞-norm for
 grid cells, else 2-norm).
 
+On tasks whose goal and objects move between episodes the waypoints follow them: ``anchor`` names observation
+indices whose values at reset are added to every intermediate waypoint (the waypoints are then given relative to
+them: Meta-World's object position), and ``final_goal`` reads the last waypoint at reset from the reset
+tensordict (a key: Ant Maze's ``desired_goal``) or from observation indices (Meta-World's goal xyz), after the
+listed ones. Both are carried through the episode as ``waypoint_anchor`` and ``waypoint_final``.
+
 Each episode is sequenced with probability η, drawn at its reset from torch's global generator (ours: the same
 share as A²'s fixed cycle; the draw needs no state of its own, so the collector's and the checkpoint's RNG
 states make it reproducible and a resumed run exact).
@@ -29,10 +35,14 @@ class WaypointSchedule(Transform):
     """Writes ``subgoal``, ``waypoint``, ``sequenced`` and ``replan`` (see the module).
 
     Args:
-        waypoints: (M, G) absolute goal-space points, the task's goal last.
+        waypoints: (M, G) absolute goal-space points, the task's goal last; with ``anchor``, relative to the
+            anchor; with ``final_goal``, the intermediate ones only (M ≥ 0), the goal coming from the env.
         radius: ρ, the reach radius; norm: ``"inf"`` (grid cells) or ``"l2"``.
         demo_fraction: η, the probability that an episode is sequenced (0: never, as at evaluation).
         relative: write w_j − φ(s) instead of w_j (φ(s) = s[:G]).
+        anchor: (start, stop) observation indices added at reset to the listed waypoints (G wide), or None.
+        final_goal: the last waypoint: a key of the reset tensordict, (start, stop) observation indices, or None
+            (the last listed waypoint).
     """
 
     def __init__(
@@ -44,24 +54,54 @@ class WaypointSchedule(Transform):
         demo_fraction: float = 0.75,
         relative: bool = False,
         observation_key: str = "observation",
+        anchor: tuple[int, int] | None = None,
+        final_goal: str | tuple[int, int] | None = None,
     ) -> None:
-        if waypoints.ndim != 2 or waypoints.shape[0] < 1:
+        if waypoints.ndim != 2 or waypoints.shape[0] < (0 if final_goal is not None else 1):
             raise ValueError(f"need (M, G) waypoints with M ≥ 1, got shape {tuple(waypoints.shape)}")
         if norm not in ("inf", "l2") or radius < 0 or not 0 <= demo_fraction <= 1:
             raise ValueError("need norm inf|l2, radius ≥ 0 and demo_fraction in [0, 1]")
+        for span in (anchor, None if isinstance(final_goal, str) else final_goal):
+            if span is not None and span[1] - span[0] != waypoints.shape[1]:
+                raise ValueError(f"an index span must be {waypoints.shape[1]} wide, got {span}")
         keys = ["subgoal", "waypoint", "sequenced", "replan"]
+        keys += ["waypoint_anchor"] * (anchor is not None) + ["waypoint_final"] * (final_goal is not None)
         super().__init__(in_keys=[observation_key], out_keys=keys)
         self.register_buffer("waypoints", waypoints.float().clone())
         self.radius, self.norm, self.relative, self.observation_key = radius, norm, relative, observation_key
         self.demo_fraction = float(demo_fraction)
+        self.anchor, self.final_goal = anchor, final_goal
 
     @property
     def goal_dim(self) -> int:
         return int(self.waypoints.shape[-1])
 
-    def _goal(self, index: torch.Tensor, observation: torch.Tensor) -> torch.Tensor:
-        w = self.waypoints.to(observation.device)[index.squeeze(-1)]
-        return w - observation[..., : self.goal_dim] if self.relative else w
+    @property
+    def n_waypoints(self) -> int:
+        """M: the listed waypoints, and the env's goal when it comes from the env."""
+        return int(self.waypoints.shape[0]) + (self.final_goal is not None)
+
+    def _target(self, index: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
+        """The absolute waypoint ``index`` (*bs, 1) of each env, read from ``td``'s carried anchor and goal."""
+        w = self.waypoints.to(index.device)
+        if self.anchor is None and self.final_goal is None:
+            return w[index.squeeze(-1)]
+        bs = index.shape[:-1]
+        w = w.expand(*bs, *w.shape)
+        if self.anchor is not None:
+            w = w + td.get("waypoint_anchor").unsqueeze(-2)
+        if self.final_goal is not None:
+            w = torch.cat([w, td.get("waypoint_final").unsqueeze(-2)], dim=-2)
+        return w.gather(-2, index.unsqueeze(-1).expand(*bs, 1, self.goal_dim)).squeeze(-2)
+
+    def _goal(self, index: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
+        w = self._target(index, td)
+        return w - td.get(self.observation_key)[..., : self.goal_dim] if self.relative else w
+
+    def _span(self, td: TensorDictBase, span: str | tuple[int, int]) -> torch.Tensor:
+        if isinstance(span, str):
+            return td.get(span)[..., : self.goal_dim].float()
+        return td.get(self.observation_key)[..., span[0] : span[1]].float()
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         bs, dev = tensordict_reset.batch_size, tensordict_reset.device
@@ -70,13 +110,17 @@ class WaypointSchedule(Transform):
             sequenced = torch.rand(*bs, 1, device=dev) < self.demo_fraction
         else:
             sequenced = torch.zeros(*bs, 1, dtype=torch.bool, device=dev)
-        last = self.waypoints.shape[0] - 1
+        last = self.n_waypoints - 1
         index = torch.where(sequenced, 0, last).to(torch.int64)
-        obs = tensordict_reset.get(self.observation_key)
+        values = {"sequenced": sequenced, "waypoint": index}
+        if self.anchor is not None:
+            values["waypoint_anchor"] = self._span(tensordict_reset, self.anchor)
+        if self.final_goal is not None:
+            values["waypoint_final"] = self._span(tensordict_reset, self.final_goal)
+        for key, value in values.items():
+            tensordict_reset.set(key, _keep_old(value, tensordict, key, mask))
         values = {
-            "sequenced": sequenced,
-            "waypoint": index,
-            "subgoal": self._goal(index, obs),
+            "subgoal": self._goal(tensordict_reset.get("waypoint"), tensordict_reset),
             "replan": torch.ones(*bs, 1, dtype=torch.bool, device=dev),
         }
         for key, value in values.items():
@@ -85,15 +129,19 @@ class WaypointSchedule(Transform):
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         index = tensordict.get("waypoint")
+        for key in ("waypoint_anchor",) * (self.anchor is not None) + ("waypoint_final",) * (
+            self.final_goal is not None
+        ):
+            next_tensordict.set(key, tensordict.get(key))
         obs2 = next_tensordict.get(self.observation_key)
-        target = self.waypoints.to(obs2.device)[index.squeeze(-1)]
+        target = self._target(index, next_tensordict)
         gap = obs2[..., : self.goal_dim] - target
         miss = gap.abs().amax(-1, keepdim=True) if self.norm == "inf" else gap.norm(dim=-1, keepdim=True)
         sequenced = tensordict.get("sequenced")
-        switch = (miss <= self.radius) & sequenced & (index < self.waypoints.shape[0] - 1)
+        switch = (miss <= self.radius) & sequenced & (index < self.n_waypoints - 1)
         index2 = torch.where(switch, index + 1, index)
         next_tensordict.set("waypoint", index2)
-        next_tensordict.set("subgoal", self._goal(index2, obs2))
+        next_tensordict.set("subgoal", self._goal(index2, next_tensordict))
         next_tensordict.set("sequenced", sequenced)
         next_tensordict.set("replan", switch | next_tensordict.get("done"))
         return next_tensordict
@@ -104,6 +152,10 @@ class WaypointSchedule(Transform):
         observation_spec["waypoint"] = Unbounded((*bs, 1), dtype=torch.int64, device=dev)
         observation_spec["sequenced"] = Categorical(2, (*bs, 1), dtype=torch.bool, device=dev)
         observation_spec["replan"] = Categorical(2, (*bs, 1), dtype=torch.bool, device=dev)
+        for key in ("waypoint_anchor",) * (self.anchor is not None) + ("waypoint_final",) * (
+            self.final_goal is not None
+        ):
+            observation_spec[key] = Unbounded((*bs, self.goal_dim), device=dev)
         return observation_spec
 
 

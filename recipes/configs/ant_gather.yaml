@@ -112,3 +112,10 @@ forger_alpha: 0.6
 forger_beta: 0.4
 forger_demo_eps: 1.0
 forger_agent_eps: 0.001
+
+# A²'s keys (the schema's; algo=a2 is refused here: Gather has no goal to sequence towards)
+a2_demo_fraction: 0.75
+a2_eps: 0.2
+a2_sigma: 0.05
+a2_tau: 0.3
+a2_radius: 2.5

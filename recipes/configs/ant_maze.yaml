@@ -1,7 +1,7 @@
 # HIRO's Ant Maze (U-shaped, 24×24; HRAC's table 1.10), with HRLfD-RbRS:
 # every key of `hrlfd train ant_maze`, literal values. Each key's doc and allowed range:
 # `hrlfd config ant_maze`. `algo` fills eta_adjacency, eta_reachability, shaping and manager_shaping
-# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger).
+# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2).
 
 # run
 recipe: ant_maze
@@ -112,3 +112,11 @@ forger_alpha: 0.6
 forger_beta: 0.4
 forger_demo_eps: 1.0
 forger_agent_eps: 0.001
+
+# A²'s abstract demonstration (algo=a2): the share of sequenced episodes, success-driven exploration, and the
+# radius within which the hand or torso has reached a waypoint, in goal units (half HRAC's success radius of 5)
+a2_demo_fraction: 0.75
+a2_eps: 0.2
+a2_sigma: 0.05
+a2_tau: 0.3
+a2_radius: 2.5

@@ -1,7 +1,7 @@
 # Meta-World door-open (MT1, v3), the standard protocol (500-step episodes), with HRLfD-RbRS:
 # every key of `hrlfd train door_open protocol=standard`, literal values. Each key's doc and allowed range:
 # `hrlfd config door_open`. `algo` fills eta_adjacency, eta_reachability, shaping and manager_shaping
-# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger).
+# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2).
 # m, subgoal_scale and the manager's three noises are null: derived from k and the hand's workspace
 # (`hrlfd config door_open` shows them resolved; why: docs/results/continuous_design_notes.md).
 
@@ -114,3 +114,11 @@ forger_alpha: 0.6
 forger_beta: 0.4
 forger_demo_eps: 1.0
 forger_agent_eps: 0.001
+
+# A²'s abstract demonstration (algo=a2): the share of sequenced episodes, success-driven exploration, and the
+# radius within which the hand or torso has reached a waypoint, in metres (UOF's 2 cm threshold)
+a2_demo_fraction: 0.75
+a2_eps: 0.2
+a2_sigma: 0.05
+a2_tau: 0.3
+a2_radius: 0.02

@@ -61,6 +61,16 @@ class Task(Protocol):
     def manager_keys(self) -> list[str]:
         """The manager's input keys: ``observation`` (and :attr:`goal_key`)."""
 
+    @property
+    def waypoint_anchor(self) -> tuple[int, int] | None:
+        """Observation indices that A²'s waypoints are relative to (:class:`~hrlfd.transforms.WaypointSchedule`'s
+        ``anchor``), or None: absolute waypoints."""
+
+    @property
+    def waypoint_final(self) -> str | tuple[int, int] | None:
+        """Where A²'s last waypoint, the task's goal in goal space, is read at reset (a key or observation
+        indices), or None where the task has no goal (A² does not apply)."""
+
     def register_validators(self) -> None:
         """Make this task's demo checks known to :data:`hrlfd.data.demo.ENV_VALIDATORS`."""
 
@@ -105,6 +115,16 @@ class AntTask:
     @property
     def manager_keys(self) -> list[str]:
         return ["observation", "desired_goal"] if self.has_goal else ["observation"]
+
+    @property
+    def waypoint_anchor(self) -> tuple[int, int] | None:
+        """The maze does not move: A²'s waypoints are absolute."""
+        return None
+
+    @property
+    def waypoint_final(self) -> str | None:
+        """A²'s last waypoint, the episode's goal G (training draws it per episode); Gather has none."""
+        return "desired_goal" if self.has_goal else None
 
     def register_validators(self) -> None:
         from hrlfd.data.ant_demos import register_ant_validators
@@ -171,6 +191,20 @@ class MetaWorldTask:
     @property
     def manager_keys(self) -> list[str]:
         return ["observation"]
+
+    @property
+    def waypoint_anchor(self) -> tuple[int, int] | None:
+        """A²'s waypoints follow the object, whose position (obs[4:7]) each variation moves."""
+        from hrlfd.envs.metaworld_env import OBJECT_SLICE
+
+        return (OBJECT_SLICE.start, OBJECT_SLICE.stop)
+
+    @property
+    def waypoint_final(self) -> tuple[int, int] | None:
+        """A²'s last waypoint: the task's goal xyz (obs[36:39]) as the hand's target."""
+        from hrlfd.envs.metaworld_env import GOAL_SLICE
+
+        return (GOAL_SLICE.start, GOAL_SLICE.stop)
 
     def register_validators(self) -> None:
         from hrlfd.data.metaworld_demos import register_metaworld_validators

@@ -24,6 +24,7 @@ from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.modules import AdditiveGaussianModule
 
 from hrlfd.config import (
+    A2Config,
     AdjacencyConfig,
     ForgERConfig,
     HierarchyConfig,
@@ -53,7 +54,7 @@ _ = "???"
 
 
 @dataclass
-class ContinuousConfig(ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
+class ContinuousConfig(A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
     """The continuous agent's keys: the shared sections (:mod:`hrlfd.config`) and the family's own. Keys a task's
     file leaves null are derived by its task (:meth:`hrlfd.tasks.Task.resolve`); ``algo`` fills η₂, η₁, λ."""
 
@@ -70,6 +71,9 @@ class ContinuousConfig(ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyCo
         _, "σ: subgoals lie in [−σ, σ]^d (null: Meta-World's min(k · 1 cm, ½ workspace))", "positive"
     )
     man_weight_decay: float = knob(_, "weight decay of the manager's critics (HRAC)", "non_negative")
+    a2_radius: float = knob(
+        _, "ρ: A²'s waypoint counts as reached within this goal-space distance", "positive"
+    )
     man_policy_noise: float | None = knob(
         _, "TD3 target-smoothing noise of the manager (null: 0.02 σ)", "non_negative"
     )
@@ -133,9 +137,10 @@ class ContinuousConfig(ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyCo
         )
         self.task.resolve(self)
         validate_common(self, LOGGERS, DEVICES)
+        require(not self.option_manager, f"algo={self.algo} is built for the maze recipe only")
         require(
-            not (self.waypoint_sequenced or self.option_manager),
-            f"algo={self.algo} is built for the maze recipe only",
+            not self.waypoint_sequenced or self.task.waypoint_final is not None,
+            f"algo={self.algo} sequences waypoints towards the task's goal; {self.recipe} has none",
         )
         if self.video:
             from hrlfd.video import check_rendering
@@ -270,7 +275,7 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
         agent.ctrl_critics,
         potential=potential,
         shaping=cfg.shaping,
-        inner_dones=cfg.inner_dones,
+        inner_dones=cfg.inner_dones or cfg.waypoint_sequenced,  # A²: an achieved subtask ends its target
         lookahead_correction=cfg.ctrl_lookahead_correction,
         action_low=-a_max,
         action_high=a_max,

@@ -78,6 +78,8 @@ HAND_SLICE = slice(0, 3)
 HAND_INDICES: tuple[int, ...] = (0, 1, 2)
 #: Observation indices of the task goal (observable in MT1).
 GOAL_SLICE = slice(36, 39)
+#: Observation indices of object 1's position (the door's or drawer's handle body), which the variations move.
+OBJECT_SLICE = slice(4, 7)
 #: Hand workspace per task: Meta-World's mocap box (``hand_low``/``hand_high``), to which every action clips the
 #: mocap target; the hand follows the mocap through a weld. Both tasks use (-0.5, 0.40, 0.05)–(0.5, 1.0, 0.5).
 HAND_WORKSPACE: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
