@@ -22,13 +22,16 @@ from torch import nn
 from torch.nn import functional as F
 from torchrl.objectives import LossModule
 
+from hrlfd.modules.options import option_inputs
+
 
 class UOFOptionLoss(LossModule):
     """Extends :class:`torchrl.objectives.LossModule`: the intra-option target above, for two option-value nets.
 
     Args:
         q_nets: two modules mapping an input (B, D) to (B, M) option values.
-        gamma: γ per primitive step; input_dim: D, the observation's entries the nets read.
+        gamma: γ per primitive step; input_dim: D, the observation's entries the nets read, then
+            ``goal_key``'s (the task's goal, where the nets read it: Ant Maze).
         target_low, target_high: the clip of y (None: none).
     """
 
@@ -42,26 +45,27 @@ class UOFOptionLoss(LossModule):
         input_dim: int,
         target_low: float | None = None,
         target_high: float | None = None,
+        goal_key: str | None = None,
     ) -> None:
         super().__init__()
         if len(q_nets) != 2 or not 0 <= gamma <= 1:
             raise ValueError("need two option-value nets and gamma in [0, 1]")
         self.q_nets = nn.ModuleList(q_nets)
         self.q_targets = copy.deepcopy(self.q_nets).requires_grad_(False)
-        self.gamma, self.input_dim = gamma, input_dim
+        self.gamma, self.input_dim, self.goal_key = gamma, input_dim, goal_key
         self.target_low, self.target_high = target_low, target_high
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         pass
 
-    def _x(self, observation: torch.Tensor) -> torch.Tensor:
-        return observation[..., : self.input_dim]
+    def _x(self, tensordict: TensorDictBase) -> torch.Tensor:
+        return option_inputs(tensordict, self.input_dim, self.goal_key)
 
     @torch.no_grad()
     def target(self, tensordict: TensorDictBase) -> torch.Tensor:
         """y per sample, (B, 1)."""
         nxt = tensordict.get("next")
-        x2 = self._x(nxt.get("observation"))
+        x2 = self._x(nxt)
         q2 = torch.minimum(self.q_targets[0](x2), self.q_targets[1](x2))
         option = tensordict.get("option")
         cont = (~nxt.get("replan")).to(q2.dtype)
@@ -75,7 +79,7 @@ class UOFOptionLoss(LossModule):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         y = self.target(tensordict)
-        x, option = self._x(tensordict.get("observation")), tensordict.get("option")
+        x, option = self._x(tensordict), tensordict.get("option")
         qs = [net(x).gather(-1, option) for net in self.q_nets]
         loss = sum(F.smooth_l1_loss(q, y) for q in qs)
         return TensorDict({"loss_options": loss, "option_value": qs[0].detach().mean()}, batch_size=[])

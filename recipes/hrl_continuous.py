@@ -38,7 +38,7 @@ from tensordict import TensorDict
 from torchrl import timeit
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 
-from hrlfd.agents import a2_continuous
+from hrlfd.agents import continuous_methods
 from hrlfd.agents.continuous import (
     ContinuousAgent,
     ContinuousConfig,
@@ -70,17 +70,15 @@ Config = ContinuousConfig
 def make_env(
     cfg: ContinuousConfig, batch: int, seed: int, *, evaluate: bool = False, schedule=None
 ) -> TransformedEnv:
-    """The task's batched env (on the CPU: MuJoCo) + the two-level transforms with relative subgoals; for A²
-    (:mod:`hrlfd.agents.a2_continuous`) the waypoint transform ``schedule()`` makes in place of the manager's
-    (None: the task's goal from the first step)."""
+    """The task's batched env (on the CPU: MuJoCo) + the two-level transforms with relative subgoals; for A² and
+    UOF (:mod:`hrlfd.agents.continuous_methods`) the transform ``schedule()`` makes in place of the manager's
+    (None: their evaluation transform)."""
     task = cfg.task
-    if cfg.waypoint_sequenced:
+    if cfg.waypoint_sequenced or cfg.option_manager:
         return TransformedEnv(
             task.base_env(cfg, batch, seed, evaluate),
             Compose(
-                a2_continuous.continuous_schedule(cfg, None, evaluate=True)
-                if schedule is None
-                else schedule(),
+                continuous_methods.evaluation_transform(cfg) if schedule is None else schedule(),
                 IntrinsicReward("distance", task.goal_dim, relative=True, scale=cfg.ctrl_rew_scale),
                 RewardSum(in_keys=["reward"]),
             ),
@@ -137,13 +135,19 @@ class HRLContinuousRecipe:
         cfg, device, demo = self.cfg, self.device, self.demo
         self.task = task = cfg.task
         self.agent: ContinuousAgent = make_agent(cfg, device)
-        self.a2 = a2_continuous.ContinuousA2(cfg, self.agent, demo) if cfg.waypoint_sequenced else None
-        if self.a2 is not None:
-            self.agent = self.a2.agent
+        self.method = continuous_methods.continuous_method(cfg, self.agent, demo, device)  # A², UOF
+        if self.method is not None:
+            self.agent = self.method.agent
         self.losses = make_losses(cfg, self.agent, demo, device)
         self.opts = make_optimizers(cfg, self.losses)
+        if self.method is not None:
+            self.opts.update(self.method.optimizers())
         self.replays = continuous_forger_replays(cfg, demo, device) if cfg.demo_replay else None
         self.rbs = make_buffers(cfg, device, self.replays)
+        if self.method is not None:
+            if self.method.controller_buffer is not None:
+                self.rbs["ll_buffer"] = self.method.controller_buffer
+            self.rbs.update(self.method.buffers())
         if self.stores_potential:
             self.rbs["ll_buffer"].append_transform(self.losses.controller.store_potential, invert=True)
         if cfg.off_policy_correction:
@@ -160,16 +164,25 @@ class HRLContinuousRecipe:
         return self.rbs
 
     def modules(self) -> dict[str, torch.nn.Module]:
-        return recipe_modules(self.losses, self.agent)
+        out = recipe_modules(self.losses, self.agent)
+        return out if self.method is None else {**out, **self.method.modules()}
 
     def state_dict(self, collector=None) -> dict:
-        """Everything a resume needs (:func:`hrlfd.run.state.run_state`), ForgER's episode counts included."""
+        """Everything a resume needs (:func:`hrlfd.run.state.run_state`), ForgER's episode counts and the
+        method's counters included."""
         replays = self.replays or {}
-        return run_state(self, collector, forger={name: r.state_dict() for name, r in replays.items()})
+        return run_state(
+            self,
+            collector,
+            forger={name: r.state_dict() for name, r in replays.items()},
+            method=None if self.method is None else self.method.state_dict(),
+        )
 
     def load_checkpoint(self, state: dict) -> None:
         for name, replay in (self.replays or {}).items():
             replay.load_state_dict(state["forger"][name])
+        if self.method is not None:
+            self.method.load_state_dict(state["method"])
         load_run_state(self, state)
         self._require_stored_potentials()
 
@@ -236,7 +249,7 @@ class HRLContinuousRecipe:
         cfg = self.cfg
 
         def build(total: int, seed: int):
-            schedule = None if self.a2 is None else self.a2.schedule
+            schedule = None if self.method is None else self.method.schedule
             env_fn = functools.partial(make_env, cfg, cfg.num_envs, seed, schedule=schedule)
             return make_collector(cfg, env_fn, self.agent.policy, total, self.device, seed)
 
@@ -250,14 +263,15 @@ class HRLContinuousRecipe:
         if self.bar is not None:
             self.bar.update(batch.numel())
         self._store(batch)
+        if self.method is not None:
+            self.means.add(self.method.learn(batch, before, self.frames, f"frame {self.frames}"))
         if self.replays is not None and self.frames > cfg.learning_starts:  # ForgER's decaying demo share
             for replay in self.replays.values():
                 replay.add_episodes(int(batch["next", "done"].sum()))
         with timeit("update"):
             self._updates(before)
-        if self.a2 is None and adjacency_round_due(
-            cfg, before, self.frames, self.graph.states_since_training
-        ):
+        due = adjacency_round_due(cfg, before, self.frames, self.graph.states_since_training)
+        if due and self.method is None:
             with timeit("adjacency"):
                 self._train_adjacency(f"frame {self.frames}")
         if self.frames >= self.next_eval:
@@ -304,14 +318,12 @@ class HRLContinuousRecipe:
             self.manager_iteration(where, agent_share=0.0)
 
     def _store(self, batch: TensorDict) -> None:
-        """A batch's states into the graph, its steps and segments into the buffers (A²: its steps and their
-        relabelled prefixes; the success rates move), its episode returns and segment misses into the means."""
+        """A batch's states into the graph, its steps and segments into the buffers (A², UOF: the method's
+        controller rows, no segments), its episode returns and segment misses into the means."""
         cfg = self.cfg
         self.graph.add_batch(self.cells(batch["next", "observation"]), batch["collector", "traj_ids"])
-        if self.a2 is not None:
-            relabelled = self.a2.relabelled(batch)
-            self.rbs["ll_buffer"].extend(torch.cat([low_level_transitions(batch), relabelled]))
-            self.means.add({**self.a2.learn(batch), "relabelled_rows": float(relabelled.numel())})
+        if self.method is not None:
+            self.rbs["ll_buffer"].extend(self.method.controller_rows(batch))
         else:
             self.rbs["ll_buffer"].extend(low_level_transitions(batch))
             hl = high_level_transitions(batch, reward_scale=cfg.man_rew_scale, goal_key=self.task.goal_key)
@@ -409,8 +421,9 @@ def load_task_demo(cfg: ContinuousConfig, path):
 
 
 def make_run_agent(cfg: ContinuousConfig, policy_state: dict, device: torch.device) -> ContinuousAgent:
-    """The agent whose policy a run's saved ``policy_state`` fits (A²: as many subtasks as the run had)."""
-    return a2_continuous.run_agent(cfg, make_agent(cfg, device), policy_state)
+    """The agent whose policy a run's saved ``policy_state`` fits (A², UOF: as many subtasks or options as the
+    run had)."""
+    return continuous_methods.run_agent(cfg, make_agent(cfg, device), policy_state)
 
 
 def make_eval_env(cfg: ContinuousConfig, episodes: int, seed: int | None):

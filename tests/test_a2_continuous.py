@@ -62,12 +62,12 @@ def test_the_env_goal_is_the_last_waypoint_and_the_goal_from_the_first_step_when
 
     cfg.task.register_validators()
     demo = load_demo(drawer_demo, env_id=cfg.task.env_id)
-    waypoints = continuous_waypoints(demo, cfg.task, cfg.k, cfg.a2_radius)
+    waypoints = continuous_waypoints(demo, cfg.task, cfg.k, cfg.waypoint_radius)
     assert torch.allclose(
         waypoints[0] + demo.states[0, 4:7], demo.absolute_subgoals()[0]
     )  # relative to the object
     gaps = (waypoints[1:] - waypoints[:-1]).norm(dim=-1)
-    assert (gaps > cfg.a2_radius).all()  # consecutive waypoints closer than ρ merged
+    assert (gaps > cfg.waypoint_radius).all()  # consecutive waypoints closer than ρ merged
 
     def reset(fraction: float) -> TensorDict:
         cfg.a2_demo_fraction = fraction
@@ -154,13 +154,10 @@ def test_subtask_attempts_read_the_distance_to_the_waypoint_where_a_subtask_ends
 
 
 # ---------------------------------------------------------------------------------------------- the recipe
-def test_a2_is_refused_on_ant_gather_and_uof_on_every_continuous_recipe_in_one_line():
-    code, err = run_cli(["train", "ant_gather", "algo=a2", "demo=x.pt"])
-    assert_one_line_error(
-        code, err, "algo=a2 sequences waypoints towards the task's goal; ant_gather has none"
-    )
-    code, err = run_cli(["train", "drawer_open", "algo=uof", "demo=x.pt"])
-    assert_one_line_error(code, err, "algo=uof is built for the maze recipe only")
+@pytest.mark.parametrize("algo", ["a2", "uof"])
+def test_a2_and_uof_are_refused_on_ant_gather_in_one_line(algo):
+    code, err = run_cli(["train", "ant_gather", f"algo={algo}", "demo=x.pt"])
+    assert_one_line_error(code, err, f"algo={algo}'s demo waypoints end at the task's goal; ant_gather has none")
 
 
 def _rows(run_dir) -> list[dict[str, str]]:
@@ -171,7 +168,7 @@ def _rows(run_dir) -> list[dict[str, str]]:
 def test_a_drawer_open_a2_run_relabels_resumes_exactly_and_evaluates(
     tmp_path, drawer_demo, capsys, monkeypatch
 ):
-    argv = ["train", "drawer_open", "algo=a2", f"demo={drawer_demo}", *TINY_METAWORLD, "a2_radius=0.05"]
+    argv = ["train", "drawer_open", "algo=a2", f"demo={drawer_demo}", *TINY_METAWORLD, "waypoint_radius=0.05"]
     assert main([*argv, f"run_dir={tmp_path / 'ref'}"]) == 0
     ref = _rows(tmp_path / "ref")
     assert float(ref[-1]["ll_buffer"]) > float(
@@ -199,7 +196,7 @@ def test_ant_maze_a2_pursues_each_episodes_goal_in_training_and_g_at_evaluation(
     demo = demo_from_trajectory(states, torch.zeros(29, 8), ANT_MAZE_ENV_ID, k=10)
     register_ant_validators()
     cfg = build_config("ant_maze", [*TINY_ANT, "algo=a2", f"demo={save_demo(demo, tmp_path / 'demo.pt')}"])
-    waypoints = continuous_waypoints(demo, cfg.task, cfg.k, cfg.a2_radius)
+    waypoints = continuous_waypoints(demo, cfg.task, cfg.k, cfg.waypoint_radius)
     assert torch.allclose(waypoints[0], demo.absolute_subgoals()[0])  # absolute: the maze does not move
     cfg.a2_demo_fraction = 0.0
     td = continuous.make_env(cfg, 3, 0, schedule=lambda: continuous_schedule(cfg, waypoints)).reset()

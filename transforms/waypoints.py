@@ -30,6 +30,40 @@ from torchrl.envs import Transform
 
 from hrlfd.transforms.subgoal import _keep_old, _reset_mask
 
+Span = str | tuple[int, int]
+
+
+def waypoint_table(
+    waypoints: torch.Tensor, td: TensorDictBase, *, anchored: bool, final: bool
+) -> torch.Tensor:
+    """Every env's absolute waypoints, (*bs, M, G): the listed (M₀, G) ``waypoints``, plus ``td``'s carried
+    ``waypoint_anchor`` when ``anchored``, then its ``waypoint_final`` when ``final`` (M = M₀ + 1)."""
+    bs = td.batch_size
+    w = waypoints.expand(*bs, *waypoints.shape)
+    if anchored:
+        w = w + td.get("waypoint_anchor").unsqueeze(-2)
+    if final:
+        w = torch.cat([w, td.get("waypoint_final").unsqueeze(-2)], dim=-2)
+    return w
+
+
+def pick_waypoint(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """Row ``index`` (*bs, 1) of each env's ``table`` (*bs, M, G), (*bs, G)."""
+    g = table.shape[-1]
+    return table.gather(-2, index.unsqueeze(-1).expand(*index.shape[:-1], 1, g)).squeeze(-2)
+
+
+def span_values(td: TensorDictBase, span: Span, goal_dim: int, observation_key: str) -> torch.Tensor:
+    """A goal-space point read at reset: a key of ``td`` (its first ``goal_dim`` entries) or observation indices."""
+    if isinstance(span, str):
+        return td.get(span)[..., :goal_dim].float()
+    return td.get(observation_key)[..., span[0] : span[1]].float()
+
+
+def carried_keys(anchor: Span | None, final_goal: Span | None) -> tuple[str, ...]:
+    """The per-episode keys a waypoint transform carries from reset through the episode's steps."""
+    return ("waypoint_anchor",) * (anchor is not None) + ("waypoint_final",) * (final_goal is not None)
+
 
 class WaypointSchedule(Transform):
     """Writes ``subgoal``, ``waypoint``, ``sequenced`` and ``replan`` (see the module).
@@ -55,7 +89,7 @@ class WaypointSchedule(Transform):
         relative: bool = False,
         observation_key: str = "observation",
         anchor: tuple[int, int] | None = None,
-        final_goal: str | tuple[int, int] | None = None,
+        final_goal: Span | None = None,
     ) -> None:
         if waypoints.ndim != 2 or waypoints.shape[0] < (0 if final_goal is not None else 1):
             raise ValueError(f"need (M, G) waypoints with M ≥ 1, got shape {tuple(waypoints.shape)}")
@@ -65,7 +99,7 @@ class WaypointSchedule(Transform):
             if span is not None and span[1] - span[0] != waypoints.shape[1]:
                 raise ValueError(f"an index span must be {waypoints.shape[1]} wide, got {span}")
         keys = ["subgoal", "waypoint", "sequenced", "replan"]
-        keys += ["waypoint_anchor"] * (anchor is not None) + ["waypoint_final"] * (final_goal is not None)
+        keys += list(carried_keys(anchor, final_goal))
         super().__init__(in_keys=[observation_key], out_keys=keys)
         self.register_buffer("waypoints", waypoints.float().clone())
         self.radius, self.norm, self.relative, self.observation_key = radius, norm, relative, observation_key
@@ -86,22 +120,12 @@ class WaypointSchedule(Transform):
         w = self.waypoints.to(index.device)
         if self.anchor is None and self.final_goal is None:
             return w[index.squeeze(-1)]
-        bs = index.shape[:-1]
-        w = w.expand(*bs, *w.shape)
-        if self.anchor is not None:
-            w = w + td.get("waypoint_anchor").unsqueeze(-2)
-        if self.final_goal is not None:
-            w = torch.cat([w, td.get("waypoint_final").unsqueeze(-2)], dim=-2)
-        return w.gather(-2, index.unsqueeze(-1).expand(*bs, 1, self.goal_dim)).squeeze(-2)
+        table = waypoint_table(w, td, anchored=self.anchor is not None, final=self.final_goal is not None)
+        return pick_waypoint(table, index)
 
     def _goal(self, index: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
         w = self._target(index, td)
         return w - td.get(self.observation_key)[..., : self.goal_dim] if self.relative else w
-
-    def _span(self, td: TensorDictBase, span: str | tuple[int, int]) -> torch.Tensor:
-        if isinstance(span, str):
-            return td.get(span)[..., : self.goal_dim].float()
-        return td.get(self.observation_key)[..., span[0] : span[1]].float()
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         bs, dev = tensordict_reset.batch_size, tensordict_reset.device
@@ -113,10 +137,9 @@ class WaypointSchedule(Transform):
         last = self.n_waypoints - 1
         index = torch.where(sequenced, 0, last).to(torch.int64)
         values = {"sequenced": sequenced, "waypoint": index}
-        if self.anchor is not None:
-            values["waypoint_anchor"] = self._span(tensordict_reset, self.anchor)
-        if self.final_goal is not None:
-            values["waypoint_final"] = self._span(tensordict_reset, self.final_goal)
+        for key, span in (("waypoint_anchor", self.anchor), ("waypoint_final", self.final_goal)):
+            if span is not None:
+                values[key] = span_values(tensordict_reset, span, self.goal_dim, self.observation_key)
         for key, value in values.items():
             tensordict_reset.set(key, _keep_old(value, tensordict, key, mask))
         values = {
@@ -129,9 +152,7 @@ class WaypointSchedule(Transform):
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         index = tensordict.get("waypoint")
-        for key in ("waypoint_anchor",) * (self.anchor is not None) + ("waypoint_final",) * (
-            self.final_goal is not None
-        ):
+        for key in carried_keys(self.anchor, self.final_goal):
             next_tensordict.set(key, tensordict.get(key))
         obs2 = next_tensordict.get(self.observation_key)
         target = self._target(index, next_tensordict)
@@ -152,9 +173,7 @@ class WaypointSchedule(Transform):
         observation_spec["waypoint"] = Unbounded((*bs, 1), dtype=torch.int64, device=dev)
         observation_spec["sequenced"] = Categorical(2, (*bs, 1), dtype=torch.bool, device=dev)
         observation_spec["replan"] = Categorical(2, (*bs, 1), dtype=torch.bool, device=dev)
-        for key in ("waypoint_anchor",) * (self.anchor is not None) + ("waypoint_final",) * (
-            self.final_goal is not None
-        ):
+        for key in carried_keys(self.anchor, self.final_goal):
             observation_spec[key] = Unbounded((*bs, self.goal_dim), device=dev)
         return observation_spec
 

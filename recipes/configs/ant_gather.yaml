@@ -113,9 +113,25 @@ forger_beta: 0.4
 forger_demo_eps: 1.0
 forger_agent_eps: 0.001
 
-# A²'s keys (the schema's; algo=a2 is refused here: Gather has no goal to sequence towards)
+
+# the keys of A² and UOF (algo=a2, uof are refused here: Gather has no goal for their waypoints to end at)
+waypoint_radius: 2.5
 a2_demo_fraction: 0.75
 a2_eps: 0.2
 a2_sigma: 0.05
 a2_tau: 0.3
-a2_radius: 2.5
+uof_option_steps: 20
+uof_demo_fraction: 0.75
+uof_gamma: 0.98
+uof_lr: 0.001
+uof_tau: 0.1
+uof_batch: 128
+uof_buffer: 200000
+uof_updates_per_episode: 2.5
+uof_eps_start: 1.0
+uof_eps_end: 0.02
+uof_eps_decay_episodes: 2500
+uof_aaes_eps: 0.2
+uof_aaes_sigma: 0.05
+uof_aaes_tau: 0.05
+uof_her_ratio: 0.8

@@ -1,7 +1,7 @@
 # HIRO's Ant Maze (U-shaped, 24×24; HRAC's table 1.10), with HRLfD-RbRS:
 # every key of `hrlfd train ant_maze`, literal values. Each key's doc and allowed range:
 # `hrlfd config ant_maze`. `algo` fills eta_adjacency, eta_reachability, shaping and manager_shaping
-# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2).
+# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2 | uof).
 
 # run
 recipe: ant_maze
@@ -113,10 +113,30 @@ forger_beta: 0.4
 forger_demo_eps: 1.0
 forger_agent_eps: 0.001
 
-# A²'s abstract demonstration (algo=a2): the share of sequenced episodes, success-driven exploration, and the
-# radius within which the hand or torso has reached a waypoint, in goal units (half HRAC's success radius of 5)
+
+# the demo's waypoints (algo=a2, uof): reached within waypoint_radius, in goal units (half HRAC's success radius of 5)
+waypoint_radius: 2.5
+
+# A²'s abstract demonstration (algo=a2): the share of sequenced episodes, success-driven exploration
 a2_demo_fraction: 0.75
 a2_eps: 0.2
 a2_sigma: 0.05
 a2_tau: 0.3
-a2_radius: 2.5
+
+# UOF's options (algo=uof): time-out (2k), demonstrated share, option values' TD (UOF's), ε's decay over a
+# quarter of the budget's episodes, AAES and the controller's hindsight relabelling (4 of 5 rows)
+uof_option_steps: 20
+uof_demo_fraction: 0.75
+uof_gamma: 0.98
+uof_lr: 0.001
+uof_tau: 0.1
+uof_batch: 128
+uof_buffer: 200000
+uof_updates_per_episode: 2.5
+uof_eps_start: 1.0
+uof_eps_end: 0.02
+uof_eps_decay_episodes: 2500
+uof_aaes_eps: 0.2
+uof_aaes_sigma: 0.05
+uof_aaes_tau: 0.05
+uof_her_ratio: 0.8

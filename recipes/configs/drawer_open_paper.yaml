@@ -1,7 +1,7 @@
 # Meta-World drawer-open (MT1, v3), the paper's protocol (500 episodes of 25 steps), with HRLfD-RbRS:
 # every key of `hrlfd train drawer_open protocol=paper`, literal values. Each key's doc and allowed range:
 # `hrlfd config drawer_open`. `algo` fills eta_adjacency, eta_reachability, shaping and manager_shaping
-# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2).
+# where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2 | uof).
 # m, subgoal_scale and the manager's three noises are null: derived from k and the hand's workspace
 # (`hrlfd config drawer_open` shows them resolved; why: docs/results/continuous_design_notes.md).
 
@@ -115,10 +115,30 @@ forger_beta: 0.4
 forger_demo_eps: 1.0
 forger_agent_eps: 0.001
 
-# A²'s abstract demonstration (algo=a2): the share of sequenced episodes, success-driven exploration, and the
-# radius within which the hand or torso has reached a waypoint, in metres (UOF's 2 cm threshold)
+
+# the demo's waypoints (algo=a2, uof): reached within waypoint_radius, in metres (UOF's 2 cm)
+waypoint_radius: 0.02
+
+# A²'s abstract demonstration (algo=a2): the share of sequenced episodes, success-driven exploration
 a2_demo_fraction: 0.75
 a2_eps: 0.2
 a2_sigma: 0.05
 a2_tau: 0.3
-a2_radius: 0.02
+
+# UOF's options (algo=uof): time-out (2k), demonstrated share, option values' TD (UOF's), ε's decay over a
+# quarter of the budget's episodes, AAES and the controller's hindsight relabelling (4 of 5 rows)
+uof_option_steps: 10
+uof_demo_fraction: 0.75
+uof_gamma: 0.98
+uof_lr: 0.001
+uof_tau: 0.1
+uof_batch: 128
+uof_buffer: 12500
+uof_updates_per_episode: 2.5
+uof_eps_start: 1.0
+uof_eps_end: 0.02
+uof_eps_decay_episodes: 125
+uof_aaes_eps: 0.2
+uof_aaes_sigma: 0.05
+uof_aaes_tau: 0.05
+uof_her_ratio: 0.8

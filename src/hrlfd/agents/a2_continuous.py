@@ -9,7 +9,7 @@ sr_j)` of the action range, in place of TD3's fixed noise). Evaluation pursues t
 step (no demo at test).
 
 The waypoints (ours, as A²'s abstract demonstrations are hand-written subtask orders): the demo's absolute
-subgoals at its manager steps, consecutive ones closer than ρ (``a2_radius``) merged, then the task's goal, read
+subgoals at its manager steps, consecutive ones closer than ρ (``waypoint_radius``) merged, then the task's goal, read
 from the env at every reset (Ant Maze: the episode's G, drawn per training episode; Meta-World: the goal xyz as
 the hand's target). On Meta-World they are stored relative to the demo's object position and placed at each
 episode's own (the variations move the object). Ant Gather has no goal: A² as published does not apply there.
@@ -58,7 +58,7 @@ def continuous_schedule(cfg, waypoints: torch.Tensor | None, evaluate: bool = Fa
         fraction = cfg.a2_demo_fraction
     return WaypointSchedule(
         waypoints,
-        radius=cfg.a2_radius,
+        radius=cfg.waypoint_radius,
         norm="l2",
         demo_fraction=fraction,
         relative=True,
@@ -127,31 +127,50 @@ def subtask_attempts(batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]
 
 
 class ContinuousA2:
-    """A² inside the continuous recipe: the waypoints, the training envs' schedule, the agent's policies, and
-    what each batch teaches beyond the controller's TD3 (the relabelled prefixes, the success rates)."""
+    """A² inside the continuous recipe (:mod:`hrlfd.agents.continuous_methods`' protocol): the waypoints, the
+    training envs' schedule, the agent's policies, the controller's rows (the steps and their relabelled
+    prefixes) and what each batch teaches beyond the controller's TD3 (the success rates)."""
 
-    def __init__(self, cfg, agent, demo) -> None:
+    controller_buffer = None  # the recipe's
+
+    def __init__(self, cfg, agent, demo, device=None) -> None:
         self.cfg = cfg
-        self.waypoints = continuous_waypoints(demo, cfg.task, cfg.k, cfg.a2_radius)
+        self.waypoints = continuous_waypoints(demo, cfg.task, cfg.k, cfg.waypoint_radius)
         self.agent = with_adaptive_exploration(cfg, agent, len(self.waypoints) + 1)
+        self.n_relabelled = 0
 
     def schedule(self) -> WaypointSchedule:
         return continuous_schedule(self.cfg, self.waypoints)
 
-    def relabelled(self, batch: TensorDictBase) -> TensorDict:
-        return relabelled_prefixes(batch, self.cfg.ctrl_rew_scale, self.cfg.a2_radius)
+    def controller_rows(self, batch: TensorDictBase) -> TensorDict:
+        relabelled = relabelled_prefixes(batch, self.cfg.ctrl_rew_scale, self.cfg.waypoint_radius)
+        self.n_relabelled = relabelled.numel()
+        return torch.cat([batch.select(*LOW_LEVEL_KEYS).reshape(-1), relabelled])
 
-    def learn(self, batch: TensorDictBase) -> dict[str, float]:
+    def learn(self, batch: TensorDictBase, frames_before: int, frames: int, where: str) -> dict[str, float]:
         index, miss = subtask_attempts(batch)
         explore = self.agent.policy[-1]
-        explore.update(index, miss <= self.cfg.a2_radius)
-        return {"subtask_success": float(explore.success.mean())}
+        explore.update(index, miss <= self.cfg.waypoint_radius)
+        return {"subtask_success": float(explore.success.mean()), "relabelled_rows": float(self.n_relabelled)}
+
+    def modules(self) -> dict:
+        return {}
+
+    def buffers(self) -> dict:
+        return {}
+
+    def optimizers(self) -> dict:
+        return {}
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
 
 
 def run_agent(cfg, agent, policy_state: dict):
     """``agent`` with the A² policies that a run's saved ``policy_state`` fits (as many subtasks as it had)."""
-    if not cfg.waypoint_sequenced:
-        return agent
     (n,) = next(v.shape for k, v in policy_state.items() if k.endswith("success"))
     return with_adaptive_exploration(cfg, agent, n)
 

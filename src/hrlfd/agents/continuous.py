@@ -30,6 +30,7 @@ from hrlfd.config import (
     HierarchyConfig,
     ManagerConfig,
     RunConfig,
+    UOFConfig,
     knob,
     require,
     validate_common,
@@ -54,7 +55,9 @@ _ = "???"
 
 
 @dataclass
-class ContinuousConfig(A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig):
+class ContinuousConfig(
+    UOFConfig, A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig
+):
     """The continuous agent's keys: the shared sections (:mod:`hrlfd.config`) and the family's own. Keys a task's
     file leaves null are derived by its task (:meth:`hrlfd.tasks.Task.resolve`); ``algo`` fills η₂, η₁, λ."""
 
@@ -71,8 +74,14 @@ class ContinuousConfig(A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, H
         _, "σ: subgoals lie in [−σ, σ]^d (null: Meta-World's min(k · 1 cm, ½ workspace))", "positive"
     )
     man_weight_decay: float = knob(_, "weight decay of the manager's critics (HRAC)", "non_negative")
-    a2_radius: float = knob(
-        _, "ρ: A²'s waypoint counts as reached within this goal-space distance", "positive"
+    waypoint_radius: float = knob(
+        _, "ρ: a demo waypoint (A², UOF) counts as reached within this goal-space distance", "positive"
+    )
+    uof_aaes_sigma: float = knob(
+        _, "AAES σ_max: Gaussian noise σ_max(1 − sr_o) of the action range (UOF: 0.05)", "non_negative"
+    )
+    uof_her_ratio: float = knob(
+        _, "share of the controller's sampled rows relabelled by hindsight (UOF: 4 of 5)", "unit_interval"
     )
     man_policy_noise: float | None = knob(
         _, "TD3 target-smoothing noise of the manager (null: 0.02 σ)", "non_negative"
@@ -137,10 +146,9 @@ class ContinuousConfig(A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, H
         )
         self.task.resolve(self)
         validate_common(self, LOGGERS, DEVICES)
-        require(not self.option_manager, f"algo={self.algo} is built for the maze recipe only")
         require(
-            not self.waypoint_sequenced or self.task.waypoint_final is not None,
-            f"algo={self.algo} sequences waypoints towards the task's goal; {self.recipe} has none",
+            not (self.waypoint_sequenced or self.option_manager) or self.task.waypoint_final is not None,
+            f"algo={self.algo}'s demo waypoints end at the task's goal; {self.recipe} has none",
         )
         if self.video:
             from hrlfd.video import check_rendering
@@ -275,7 +283,7 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
         agent.ctrl_critics,
         potential=potential,
         shaping=cfg.shaping,
-        inner_dones=cfg.inner_dones or cfg.waypoint_sequenced,  # A²: an achieved subtask ends its target
+        inner_dones=cfg.inner_dones or cfg.waypoint_sequenced or cfg.option_manager,  # A², UOF: per subtask
         lookahead_correction=cfg.ctrl_lookahead_correction,
         action_low=-a_max,
         action_high=a_max,

@@ -65,28 +65,35 @@ def with_options(cfg, agent, waypoints: torch.Tensor) -> tuple:
     return agent, loss
 
 
-def option_transitions(batch: TensorDictBase) -> TensorDict:
-    """Every primitive step of a batch as an option transition (s, o, r, s', c = ¬replan', d), flattened."""
-    return TensorDict(
-        {
-            "observation": batch["observation"],
-            "option": batch["option"],
-            ("next", "observation"): batch["next", "observation"],
-            ("next", "reward"): batch["next", "reward"],
-            ("next", "replan"): batch["next", "replan"],
-            ("next", "terminated"): batch["next", "terminated"],
-        },
-        batch_size=batch.batch_size,
-    ).reshape(-1)
+def option_transitions(batch: TensorDictBase, goal_key: str | None = None) -> TensorDict:
+    """Every primitive step of a batch as an option transition (s, o, r, s', c = ¬replan', d), flattened; with
+    ``goal_key`` the task's goal at both ends too (what the option values read beside s)."""
+    data = {
+        "observation": batch["observation"],
+        "option": batch["option"],
+        ("next", "observation"): batch["next", "observation"],
+        ("next", "reward"): batch["next", "reward"],
+        ("next", "replan"): batch["next", "replan"],
+        ("next", "terminated"): batch["next", "terminated"],
+    }
+    if goal_key is not None:
+        data[goal_key], data["next", goal_key] = batch[goal_key], batch["next", goal_key]
+    return TensorDict(data, batch_size=batch.batch_size).reshape(-1)
 
 
 class UOFMethod:
     """UOF inside the Maze recipe: the options, the training envs' option termination, the agent's policies, the
     option values' loss, optimizer and buffer, and what each batch teaches beyond the controller's A2C."""
 
+    goal_key: str | None = None  # the task's goal the option values read (none on the Maze)
+
     def __init__(self, cfg, agent, demo, device) -> None:
         self.cfg, self.waypoints = cfg, maze_waypoints(demo, cfg.k)
         self.agent, self.loss = with_options(cfg, agent, self.waypoints)
+        self._buffers(cfg, device)
+
+    def _buffers(self, cfg, device) -> None:
+        """The option values' optimizer and buffer, and the episode count ε decays over."""
         self.opt = adam(self.loss.q_nets.parameters(), lr=cfg.uof_lr)
         self.rb = TensorDictReplayBuffer(
             storage=LazyTensorStorage(cfg.uof_buffer, device=device), batch_size=cfg.uof_batch
@@ -114,7 +121,7 @@ class UOFMethod:
     def learn(self, batch: TensorDictBase, frames_before: int, frames: int, where: str) -> dict[str, float]:
         """Store the batch's steps, take the option updates its frames owe, then ε and AAES's success rates."""
         cfg = self.cfg
-        self.rb.extend(option_transitions(batch))
+        self.rb.extend(option_transitions(batch, self.goal_key))
         rate = cfg.uof_updates_per_episode / cfg.max_steps
         owed = math.floor(frames * rate + 1e-9) - math.floor(frames_before * rate + 1e-9)
         out: dict[str, float] = {}
