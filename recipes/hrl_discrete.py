@@ -292,6 +292,7 @@ class HRLDiscreteRecipe:
         self._train_reward(batch, done)
         if len(self.hl_rb) >= max(cfg.warmup_transitions, 1):
             self.agent.gate.set_mode("noisy")
+            self.losses.manager.eta_reachability = reachability_weight(cfg, self.frames)
             if self.replay is not None:  # ForgER's demo share decays over the episodes of training
                 self.replay.add_episodes(int(done.sum()))
                 self.losses.controller.demo_weight = 1.0 - self.replay.agent_share
@@ -401,6 +402,14 @@ def load_task_demo(path) -> object:
     from hrlfd.data.demo import load_demo
 
     return load_demo(path, env_id=MAZE_ENV_ID)
+
+
+def reachability_weight(cfg: DiscreteConfig, frames: int) -> float:
+    """η₁ at ``frames``: the configured η₁, or 0 from ``reach_until_frames`` on (ours: the demo's hinge keeps the
+    manager near a suboptimal demo once the agent could do better)."""
+    if cfg.reach_until_frames > 0 and frames >= cfg.reach_until_frames:
+        return 0.0
+    return float(cfg.eta_reachability or 0.0)
 
 
 def make_run_agent(cfg: DiscreteConfig, policy_state: dict, device: torch.device) -> DiscreteAgent:

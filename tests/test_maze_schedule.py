@@ -135,3 +135,22 @@ def test_the_episode_layout_resumes_as_if_never_stopped(tmp_path, capsys, monkey
     assert main(["train", "--resume", str(tmp_path / "run")]) == 0
     assert rows(tmp_path / "run") == rows(tmp_path / "ref")
     assert len(rows(tmp_path / "ref")) >= 5
+
+
+def test_reach_until_frames_drops_the_reachability_weight_from_that_frame_on(tmp_path, monkeypatch):
+    seen: list[tuple[int, float]] = []
+    iteration = maze.HRLDiscreteRecipe.manager_iteration
+
+    def record(self, where, agent_share=None):
+        seen.append((self.frames, self.losses.manager.eta_reachability))
+        return iteration(self, where, agent_share)
+
+    monkeypatch.setattr(maze.HRLDiscreteRecipe, "manager_iteration", record)
+    reading = ["algo=rbrs", "demo=maze_q4", "reach_distance=bfs", "reach_until_frames=2000"]
+    argv = ["train", "maze", *TINY_MAZE, "logger=none", *reading, f"run_dir={tmp_path / 'run'}"]
+    assert main(argv) == 0
+    before = {eta for frames, eta in seen if frames < 2000}
+    after = {eta for frames, eta in seen if frames >= 2000}
+    assert before == {20.0} and after == {0.0}
+    cfg = parse_config(maze.Config, ["algo=rbrs"])
+    assert maze.reachability_weight(cfg, 10**9) == 20.0  # 0: the paper's η₁ throughout

@@ -74,6 +74,7 @@ reach_form: actor
 reach_demo: ahead
 reach_window: 200
 reach_distance: bfs
+reach_until_frames: 0
 reach_walls_unreachable: false
 demo_append_goal: true
 ctrl_lr: 0.0001

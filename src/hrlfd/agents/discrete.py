@@ -76,6 +76,9 @@ class DiscreteConfig(
     )
     reach_window: int = knob(_, "W, in demo steps", "non_negative")
     reach_distance: str = knob(_, "d: psi, ψ's estimate | bfs, exact on the grid", choices=("psi", "bfs"))
+    reach_until_frames: int = knob(
+        _, "> 0: η₁ drops to 0 from this frame on (ours; 0: throughout, the paper)", "non_negative"
+    )
     reach_walls_unreachable: bool = knob(
         _, "bfs: a wall subgoal is farther than any cell (else: as its neighbours)"
     )
