@@ -157,7 +157,9 @@ def test_subtask_attempts_read_the_distance_to_the_waypoint_where_a_subtask_ends
 @pytest.mark.parametrize("algo", ["a2", "uof"])
 def test_a2_and_uof_are_refused_on_ant_gather_in_one_line(algo):
     code, err = run_cli(["train", "ant_gather", f"algo={algo}", "demo=x.pt"])
-    assert_one_line_error(code, err, f"algo={algo}'s demo waypoints end at the task's goal; ant_gather has none")
+    assert_one_line_error(
+        code, err, f"algo={algo}'s demo waypoints end at the task's goal; ant_gather has none"
+    )
 
 
 def _rows(run_dir) -> list[dict[str, str]]:
