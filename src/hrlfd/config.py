@@ -365,7 +365,7 @@ class UOFConfig:
 
     uof_option_steps: int = knob(
         _,
-        "an option times out after this many steps (ours: 2k, slack for the Maze's random moves)",
+        "an option times out after this many steps (ours: 2k, slack between the demo's waypoints)",
         "at_least_one",
     )
 
