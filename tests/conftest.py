@@ -223,3 +223,34 @@ def shared_maze_run(tmp_path_factory, request):
         return run_dir
 
     return get
+
+
+@pytest.fixture(scope="session")
+def drawer_demo(tmp_path_factory):
+    """A quality-3 drawer-open demo (the noisy expert, seed 0), saved once per session (per xdist worker)."""
+    from hrlfd.data.demo import save_demo
+    from hrlfd.data.metaworld_demos import make_demo
+
+    return save_demo(make_demo("drawer_open", 3, 0), tmp_path_factory.mktemp("demo") / "drawer_q3.pt")
+
+
+def metrics_rows(run_dir) -> list[dict[str, str]]:
+    """A run's ``metrics.csv`` rows as strings, ``wall_s`` left out (it differs between two equal runs)."""
+    import csv
+
+    with open(Path(run_dir) / "metrics.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+def stopped_and_resumed(monkeypatch, recipe_cls, argv: list[str], root, stop_at: int):
+    """``hrlfd`` ``argv`` run to its end in ``root/ref``, and again in ``root/run`` stopped after frame ``stop_at``
+    (exit 130) then resumed: (the reference's rows, the resumed run's rows, the resumed run's directory)."""
+    from hrlfd.cli import main
+
+    assert main([*argv, f"run_dir={root / 'ref'}"]) == 0
+    run_dir = root / "run"
+    with monkeypatch.context() as m:
+        stop_run_at(m, recipe_cls, stop_at)
+        assert main([*argv, f"run_dir={run_dir}"]) == 130
+    assert main(["train", "--resume", str(run_dir)]) == 0
+    return metrics_rows(root / "ref"), metrics_rows(run_dir), run_dir

@@ -2,11 +2,9 @@
 the prefix relabelling against a per-row loop, the subtask attempts, and a drawer-open run that resumes exactly
 and evaluates on the task's goal alone."""
 
-import csv
-
 import pytest
 import torch
-from conftest import TINY_ANT, TINY_METAWORLD, assert_one_line_error, run_cli, stop_run_at
+from conftest import TINY_ANT, TINY_METAWORLD, assert_one_line_error, run_cli, stopped_and_resumed
 from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
@@ -20,16 +18,10 @@ from hrlfd.agents.a2_continuous import (
 from hrlfd.cli import main
 from hrlfd.data.buffers import LOW_LEVEL_KEYS
 from hrlfd.data.demo import save_demo
-from hrlfd.data.metaworld_demos import make_demo
 from hrlfd.envs.maze import MazeEnv
 from hrlfd.evaluate import load_run_agent
 from hrlfd.registry import build_config
 from hrlfd.transforms.waypoints import WaypointSchedule
-
-
-@pytest.fixture(scope="module")
-def drawer_demo(tmp_path_factory):
-    return save_demo(make_demo("drawer_open", 3, 0), tmp_path_factory.mktemp("demo") / "drawer_q3.pt")
 
 
 # ---------------------------------------------------------------------------------------------- the schedule
@@ -162,27 +154,18 @@ def test_a2_and_uof_are_refused_on_ant_gather_in_one_line(algo):
     )
 
 
-def _rows(run_dir) -> list[dict[str, str]]:
-    with open(run_dir / "metrics.csv", newline="") as f:
-        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
-
-
 def test_a_drawer_open_a2_run_relabels_resumes_exactly_and_evaluates(
     tmp_path, drawer_demo, capsys, monkeypatch
 ):
     argv = ["train", "drawer_open", "algo=a2", f"demo={drawer_demo}", *TINY_METAWORLD, "waypoint_radius=0.05"]
-    assert main([*argv, f"run_dir={tmp_path / 'ref'}"]) == 0
-    ref = _rows(tmp_path / "ref")
+    ref, resumed, run_dir = stopped_and_resumed(
+        monkeypatch, continuous.HRLContinuousRecipe, argv, tmp_path, 100
+    )
+    assert resumed == ref
     assert float(ref[-1]["ll_buffer"]) > float(
         ref[-1]["frames"]
     )  # relabelled prefixes stored beside the steps
     assert float(ref[-1]["hl_buffer"]) == 0  # no manager
-    run_dir = tmp_path / "run"
-    with monkeypatch.context() as m:
-        stop_run_at(m, continuous.HRLContinuousRecipe, 100)
-        assert main([*argv, f"run_dir={run_dir}"]) == 130
-    assert main(["train", "--resume", str(run_dir)]) == 0
-    assert _rows(run_dir) == ref
     _, agent = load_run_agent(continuous, run_dir)
     assert agent.eval_policy is agent.controller and len(agent.policy) == 2  # controller, then exploration
     capsys.readouterr()

@@ -2,11 +2,8 @@
 the option values reading the task's goal, the controller's hindsight relabelling through TorchRL's
 HERReplayBuffer, and a drawer-open run that resumes exactly and evaluates."""
 
-import csv
-
-import pytest
 import torch
-from conftest import TINY_ANT, TINY_METAWORLD, stop_run_at
+from conftest import TINY_ANT, TINY_METAWORLD, stopped_and_resumed
 from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
@@ -23,17 +20,11 @@ from hrlfd.agents.uof_continuous import (
 from hrlfd.cli import main
 from hrlfd.data.buffers import LOW_LEVEL_KEYS
 from hrlfd.data.demo import save_demo
-from hrlfd.data.metaworld_demos import make_demo
 from hrlfd.envs.maze import MazeEnv
 from hrlfd.evaluate import load_run_agent
 from hrlfd.modules.options import OptionStep
 from hrlfd.registry import build_config
 from hrlfd.transforms.options import OptionTermination
-
-
-@pytest.fixture(scope="module")
-def drawer_demo(tmp_path_factory):
-    return save_demo(make_demo("drawer_open", 3, 0), tmp_path_factory.mktemp("demo") / "drawer_q3.pt")
 
 
 # ---------------------------------------------------------------------------------------------- options
@@ -154,25 +145,16 @@ def test_the_controller_buffer_relabels_with_goals_achieved_later_in_the_segment
 
 
 # ---------------------------------------------------------------------------------------------- a run
-def _rows(run_dir) -> list[dict[str, str]]:
-    with open(run_dir / "metrics.csv", newline="") as f:
-        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
-
-
 def test_a_drawer_open_uof_run_learns_its_options_resumes_exactly_and_evaluates(
     tmp_path, drawer_demo, capsys, monkeypatch
 ):
     argv = ["train", "drawer_open", "algo=uof", f"demo={drawer_demo}", *TINY_METAWORLD]
-    assert main([*argv, f"run_dir={tmp_path / 'ref'}"]) == 0
-    ref = _rows(tmp_path / "ref")
+    ref, resumed, run_dir = stopped_and_resumed(
+        monkeypatch, continuous.HRLContinuousRecipe, argv, tmp_path, 100
+    )
+    assert resumed == ref
     assert all(r["loss_options"] for r in ref) and float(ref[-1]["option_epsilon"]) < 1.0
     assert float(ref[-1]["hl_buffer"]) == 0  # no HRAC manager
-    run_dir = tmp_path / "run"
-    with monkeypatch.context() as m:
-        stop_run_at(m, continuous.HRLContinuousRecipe, 100)
-        assert main([*argv, f"run_dir={run_dir}"]) == 130
-    assert main(["train", "--resume", str(run_dir)]) == 0
-    assert _rows(run_dir) == ref
     _, agent = load_run_agent(continuous, run_dir)
     assert isinstance(agent.eval_policy[0], OptionStep) and agent.eval_policy[0].greedy
     capsys.readouterr()

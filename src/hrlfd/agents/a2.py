@@ -53,16 +53,9 @@ def with_adaptive_exploration(cfg, agent, n_subtasks: int):
     )
 
 
-class A2Method:
-    """A² inside the Maze recipe: the waypoints, the schedule of the training envs, the agent's policies, and
-    what each batch teaches beyond the controller's A2C (the success rates). No state beyond the policy's."""
-
-    def __init__(self, cfg, agent, demo, device) -> None:
-        self.cfg, self.waypoints = cfg, maze_waypoints(demo, cfg.k)
-        self.agent = with_adaptive_exploration(cfg, agent, len(self.waypoints))
-
-    def schedule(self) -> WaypointSchedule:
-        return maze_schedule(self.cfg, self.waypoints)
+class StatelessMethod:
+    """The checkpoint side of a method protocol for a method whose only state is its policy's (the recipe saves
+    that): no modules, buffers, optimizers or counters of its own."""
 
     def modules(self) -> dict:
         return {}
@@ -78,6 +71,18 @@ class A2Method:
 
     def load_state_dict(self, state: dict) -> None:
         pass
+
+
+class A2Method(StatelessMethod):
+    """A² inside the Maze recipe: the waypoints, the schedule of the training envs, the agent's policies, and
+    what each batch teaches beyond the controller's A2C (the success rates). No state beyond the policy's."""
+
+    def __init__(self, cfg, agent, demo, device) -> None:
+        self.cfg, self.waypoints = cfg, maze_waypoints(demo, cfg.k)
+        self.agent = with_adaptive_exploration(cfg, agent, len(self.waypoints))
+
+    def schedule(self) -> WaypointSchedule:
+        return maze_schedule(self.cfg, self.waypoints)
 
     def learn(self, batch: TensorDictBase, frames_before: int, frames: int, where: str) -> dict[str, float]:
         index, reached = subtask_attempts(batch)
@@ -95,4 +100,11 @@ def subtask_attempts(batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]
     return index, reached
 
 
-__all__ = ["A2Method", "maze_schedule", "maze_waypoints", "subtask_attempts", "with_adaptive_exploration"]
+__all__ = [
+    "A2Method",
+    "StatelessMethod",
+    "maze_schedule",
+    "maze_waypoints",
+    "subtask_attempts",
+    "with_adaptive_exploration",
+]

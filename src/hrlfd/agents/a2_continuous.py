@@ -29,6 +29,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
 
+from hrlfd.agents.a2 import StatelessMethod
 from hrlfd.data.buffers import LOW_LEVEL_KEYS
 from hrlfd.data.waypoints import demo_waypoints
 from hrlfd.modules.exploration import AdaptiveExploration
@@ -126,7 +127,7 @@ def subtask_attempts(batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]
     return batch.get("waypoint").reshape(-1)[end], (w - s2).norm(dim=-1)
 
 
-class ContinuousA2:
+class ContinuousA2(StatelessMethod):
     """A² inside the continuous recipe (:mod:`hrlfd.agents.continuous_methods`' protocol): the waypoints, the
     training envs' schedule, the agent's policies, the controller's rows (the steps and their relabelled
     prefixes) and what each batch teaches beyond the controller's TD3 (the success rates)."""
@@ -152,21 +153,6 @@ class ContinuousA2:
         explore = self.agent.policy[-1]
         explore.update(index, miss <= self.cfg.waypoint_radius)
         return {"subtask_success": float(explore.success.mean()), "relabelled_rows": float(self.n_relabelled)}
-
-    def modules(self) -> dict:
-        return {}
-
-    def buffers(self) -> dict:
-        return {}
-
-    def optimizers(self) -> dict:
-        return {}
-
-    def state_dict(self) -> dict:
-        return {}
-
-    def load_state_dict(self, state: dict) -> None:
-        pass
 
 
 def run_agent(cfg, agent, policy_state: dict):

@@ -50,19 +50,23 @@ def with_options(cfg, agent, waypoints: torch.Tensor) -> tuple:
     loss = UOFOptionLoss([mlp(2, m, cfg.hidden), mlp(2, m, cfg.hidden)], gamma=cfg.uof_gamma, input_dim=2).to(
         device
     )
-    waypoints = waypoints.to(device)
-    act = OptionStep(loss.q_nets[0], waypoints, input_dim=2)
-    greedy = OptionStep(loss.q_nets[0], waypoints, input_dim=2, greedy=True)
-    greedy.waypoints = act.waypoints  # one tensor: loading the saved policy fills the evaluation policy's too
     explore = AdaptiveExploration(
         m, eps_max=cfg.uof_aaes_eps, sigma_max=0.0, tau=cfg.uof_aaes_tau, n_actions=4, index_key="option"
     ).to(device)
-    agent = dataclasses.replace(
+    return option_policies(agent, loss, waypoints.to(device), explore, input_dim=2), loss
+
+
+def option_policies(agent, loss: UOFOptionLoss, waypoints: torch.Tensor, explore, **step_kwargs):
+    """``agent`` with UOF's policies over ``loss``'s first option-value net: training = option step (ε-greedy /
+    demonstrated order), controller, ``explore``; evaluation = greedy option step, controller."""
+    act = OptionStep(loss.q_nets[0], waypoints, **step_kwargs)
+    greedy = OptionStep(loss.q_nets[0], waypoints, greedy=True, **step_kwargs)
+    greedy.waypoints = act.waypoints  # one tensor: loading the saved policy fills the evaluation policy's too
+    return dataclasses.replace(
         agent,
         policy=TensorDictSequential(act, agent.controller, explore),
         eval_policy=TensorDictSequential(greedy, agent.controller),
     )
-    return agent, loss
 
 
 def option_transitions(batch: TensorDictBase, goal_key: str | None = None) -> TensorDict:
@@ -146,4 +150,11 @@ def option_attempts(batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
     return batch["option"].reshape(-1)[end], batch["next", "option_reached"].reshape(-1)[end]
 
 
-__all__ = ["UOFMethod", "maze_option_termination", "option_attempts", "option_transitions", "with_options"]
+__all__ = [
+    "UOFMethod",
+    "maze_option_termination",
+    "option_attempts",
+    "option_policies",
+    "option_transitions",
+    "with_options",
+]

@@ -23,20 +23,16 @@ collector batch's end as well (the buffer holds the batch's envs one after anoth
 
 from __future__ import annotations
 
-import dataclasses
-
 import torch
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictSequential
 from torchrl.data import HERReplayBuffer, LazyTensorStorage
 
 from hrlfd.agents.a2_continuous import continuous_waypoints
-from hrlfd.agents.uof import UOFMethod
+from hrlfd.agents.uof import UOFMethod, option_policies
 from hrlfd.data.buffers import low_level_transitions
 from hrlfd.losses.uof import UOFOptionLoss
 from hrlfd.modules.exploration import AdaptiveExploration
 from hrlfd.modules.networks import mlp
-from hrlfd.modules.options import OptionStep
 from hrlfd.transforms.options import OptionTermination
 
 #: The controller rows' absolute goal φ(s) + g and achieved goal φ(s'), and the end of their relabelling segment.
@@ -68,16 +64,6 @@ def with_options(cfg, agent, waypoints: torch.Tensor) -> tuple:
     width = task.obs_dim + (task.goal_dim if task.goal_key else 0)
     nets = [mlp(width, m, cfg.hidden), mlp(width, m, cfg.hidden)]
     loss = UOFOptionLoss(nets, gamma=cfg.uof_gamma, input_dim=task.obs_dim, goal_key=task.goal_key).to(device)
-    kwargs = {
-        "input_dim": task.obs_dim,
-        "relative": True,
-        "anchored": task.waypoint_anchor is not None,
-        "final": True,
-        "goal_key": task.goal_key,
-    }
-    act = OptionStep(loss.q_nets[0], waypoints.to(device), **kwargs)
-    greedy = OptionStep(loss.q_nets[0], waypoints.to(device), greedy=True, **kwargs)
-    greedy.waypoints = act.waypoints  # one tensor: loading the saved policy fills the evaluation policy's too
     explore = AdaptiveExploration(
         m,
         eps_max=cfg.uof_aaes_eps,
@@ -86,10 +72,16 @@ def with_options(cfg, agent, waypoints: torch.Tensor) -> tuple:
         action_limit=float(task.action_limit),
         index_key="option",
     ).to(device)
-    agent = dataclasses.replace(
+    agent = option_policies(
         agent,
-        policy=TensorDictSequential(act, agent.controller, explore),
-        eval_policy=TensorDictSequential(greedy, agent.controller),
+        loss,
+        waypoints.to(device),
+        explore,
+        input_dim=task.obs_dim,
+        relative=True,
+        anchored=task.waypoint_anchor is not None,
+        final=True,
+        goal_key=task.goal_key,
     )
     return agent, loss
 
