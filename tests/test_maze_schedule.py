@@ -152,5 +152,5 @@ def test_reach_until_frames_drops_the_reachability_weight_from_that_frame_on(tmp
     before = {eta for frames, eta in seen if frames < 2000}
     after = {eta for frames, eta in seen if frames >= 2000}
     assert before == {20.0} and after == {0.0}
-    cfg = parse_config(maze.Config, ["algo=rbrs"])
+    cfg = parse_config(maze.Config, ["algo=rbrs", "reach_until_frames=0"])
     assert maze.reachability_weight(cfg, 10**9) == 20.0  # 0: the paper's η₁ throughout

@@ -69,12 +69,13 @@ man_updates_per_transition: 1.0
 correction_refresh: 5
 warmup_transitions: 5000
 # the reachability term's reading, picked on tuning seeds 0–4 (docs/results/README.md, the screen): exact grid
-# distances read bilinearly at the proposal (ours), to the demo states ahead of the agent, m = 3 (m: above)
+# distances read bilinearly at the proposal (ours), to the demo states ahead of the agent, m = 3 (m: above);
+# the hinge off from 300k frames on (ours; docs/results/maze_until/, tuning seeds 0–4 at 500k frames)
 reach_form: actor
 reach_demo: ahead
 reach_window: 200
 reach_distance: bfs
-reach_until_frames: 0
+reach_until_frames: 300000
 reach_walls_unreachable: false
 demo_append_goal: true
 ctrl_lr: 0.0001
