@@ -22,7 +22,7 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import Transform
 
 from hrlfd.transforms.subgoal import _keep_old, _reset_mask
-from hrlfd.transforms.waypoints import Span, carried_keys, span_values
+from hrlfd.transforms.waypoints import Span, carried_keys, episode_spans
 
 
 class OptionTermination(Transform):
@@ -73,9 +73,9 @@ class OptionTermination(Transform):
             "sequenced": sequenced,
             "replan": ~false,
         }
-        for key, span in (("waypoint_anchor", self.anchor), ("waypoint_final", self.final_goal)):
-            if span is not None:
-                values[key] = span_values(tensordict_reset, span, self.goal_dim, self.observation_key)
+        values.update(
+            episode_spans(tensordict_reset, self.anchor, self.final_goal, self.goal_dim, self.observation_key)
+        )
         for key, value in values.items():
             tensordict_reset.set(key, _keep_old(value, tensordict, key, mask))
         return tensordict_reset

@@ -53,6 +53,25 @@ def pick_waypoint(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     return table.gather(-2, index.unsqueeze(-1).expand(*index.shape[:-1], 1, g)).squeeze(-2)
 
 
+def waypoint_at(
+    waypoints: torch.Tensor, td: TensorDictBase, index: torch.Tensor, *, anchored: bool, final: bool
+) -> torch.Tensor:
+    """Each env's absolute waypoint ``index`` (*bs, 1), (*bs, G): a row of ``waypoints`` when neither an anchor nor
+    a final goal is carried, else of :func:`waypoint_table`."""
+    w = waypoints.to(index.device)
+    if not (anchored or final):
+        return w[index.squeeze(-1)]
+    return pick_waypoint(waypoint_table(w, td, anchored=anchored, final=final), index)
+
+
+def episode_spans(
+    td: TensorDictBase, anchor: Span | None, final_goal: Span | None, goal_dim: int, observation_key: str
+) -> dict[str, torch.Tensor]:
+    """The carried keys' values at reset: ``waypoint_anchor`` and ``waypoint_final`` where they are read."""
+    spans = {"waypoint_anchor": anchor, "waypoint_final": final_goal}
+    return {k: span_values(td, v, goal_dim, observation_key) for k, v in spans.items() if v is not None}
+
+
 def span_values(td: TensorDictBase, span: Span, goal_dim: int, observation_key: str) -> torch.Tensor:
     """A goal-space point read at reset: a key of ``td`` (its first ``goal_dim`` entries) or observation indices."""
     if isinstance(span, str):
@@ -117,11 +136,8 @@ class WaypointSchedule(Transform):
 
     def _target(self, index: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
         """The absolute waypoint ``index`` (*bs, 1) of each env, read from ``td``'s carried anchor and goal."""
-        w = self.waypoints.to(index.device)
-        if self.anchor is None and self.final_goal is None:
-            return w[index.squeeze(-1)]
-        table = waypoint_table(w, td, anchored=self.anchor is not None, final=self.final_goal is not None)
-        return pick_waypoint(table, index)
+        anchored, final = self.anchor is not None, self.final_goal is not None
+        return waypoint_at(self.waypoints, td, index, anchored=anchored, final=final)
 
     def _goal(self, index: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
         w = self._target(index, td)
@@ -137,9 +153,9 @@ class WaypointSchedule(Transform):
         last = self.n_waypoints - 1
         index = torch.where(sequenced, 0, last).to(torch.int64)
         values = {"sequenced": sequenced, "waypoint": index}
-        for key, span in (("waypoint_anchor", self.anchor), ("waypoint_final", self.final_goal)):
-            if span is not None:
-                values[key] = span_values(tensordict_reset, span, self.goal_dim, self.observation_key)
+        values.update(
+            episode_spans(tensordict_reset, self.anchor, self.final_goal, self.goal_dim, self.observation_key)
+        )
         for key, value in values.items():
             tensordict_reset.set(key, _keep_old(value, tensordict, key, mask))
         values = {

@@ -19,7 +19,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
-from hrlfd.transforms.waypoints import pick_waypoint, waypoint_table
+from hrlfd.transforms.waypoints import waypoint_at
 
 
 class OptionStep(TensorDictModuleBase):
@@ -63,11 +63,9 @@ class OptionStep(TensorDictModuleBase):
 
     def targets(self, tensordict: TensorDictBase, option: torch.Tensor) -> torch.Tensor:
         """The subgoal of ``option`` (*bs, 1) in every env: w_o, or w_o − φ(s) when ``relative``."""
-        if not (self.anchored or self.final):
-            w = self.waypoints[option.clamp_min(0).squeeze(-1)]
-        else:
-            table = waypoint_table(self.waypoints, tensordict, anchored=self.anchored, final=self.final)
-            w = pick_waypoint(table, option.clamp_min(0))
+        w = waypoint_at(
+            self.waypoints, tensordict, option.clamp_min(0), anchored=self.anchored, final=self.final
+        )
         if self.relative:
             w = w - tensordict.get("observation")[..., : w.shape[-1]]
         return w
