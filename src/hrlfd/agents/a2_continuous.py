@@ -30,7 +30,7 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
 
 from hrlfd.agents.a2 import StatelessMethod
-from hrlfd.data.buffers import LOW_LEVEL_KEYS
+from hrlfd.data.buffers import LOW_LEVEL_KEYS, low_level_transitions
 from hrlfd.data.waypoints import demo_waypoints
 from hrlfd.modules.exploration import AdaptiveExploration
 from hrlfd.transforms.waypoints import WaypointSchedule
@@ -146,7 +146,7 @@ class ContinuousA2(StatelessMethod):
     def controller_rows(self, batch: TensorDictBase) -> TensorDict:
         relabelled = relabelled_prefixes(batch, self.cfg.ctrl_rew_scale, self.cfg.waypoint_radius)
         self.n_relabelled = relabelled.numel()
-        return torch.cat([batch.select(*LOW_LEVEL_KEYS).reshape(-1), relabelled])
+        return torch.cat([low_level_transitions(batch), relabelled])
 
     def learn(self, batch: TensorDictBase, frames_before: int, frames: int, where: str) -> dict[str, float]:
         index, miss = subtask_attempts(batch)
