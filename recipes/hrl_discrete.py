@@ -12,11 +12,9 @@ Run: ``hrlfd train maze algo=rbrs demo=maze_q4 seed=0``.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from pathlib import Path
 from time import perf_counter as _now
-from typing import ClassVar
 
 import torch
 from tensordict import TensorDict
@@ -50,15 +48,8 @@ from hrlfd.training import (
 )
 from hrlfd.transforms.subgoal import IntrinsicReward, SegmentAggregator, SubgoalTransition
 
-_ = "???"
-CONFIG_DIR = Path(__file__).parent / "configs"
-
-
-@dataclasses.dataclass
-class Config(DiscreteConfig):
-    """The Maze recipe's config: the discrete family's keys with the values of ``configs/maze.yaml``."""
-
-    CONFIG_FILE: ClassVar[Path] = CONFIG_DIR / "maze.yaml"
+#: The recipe's config: the discrete family's keys with the values of ``configs/maze.yaml``.
+Config = DiscreteConfig
 
 
 def make_env(

@@ -25,7 +25,7 @@ from hrlfd.modules.correction import action_log_likelihood, off_policy_subgoal_c
 from hrlfd.modules.masking import MaskedObservation
 from hrlfd.modules.networks import ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
-from hrlfd.registry import Entry, build_config
+from hrlfd.registry import build_config
 from hrlfd.run.directory import load_config
 
 
@@ -393,11 +393,9 @@ def test_ant_maze_smoke_every_variant(tmp_path, maze_demo, algo):
     assert set(res) >= {"eval_reward", "eval_success"} and math.isfinite(res["eval_reward"])
 
 
-def test_ant_gather_smoke_through_the_cli(tmp_path, capsys, monkeypatch):
+def test_ant_gather_smoke_through_the_cli(tmp_path, capsys):
     from hrlfd import cli
 
-    for name in ("ant_maze", "ant_gather"):  # what the lead's RECIPES entry adds
-        monkeypatch.setitem(cli.RECIPES, name, Entry("hrlfd.recipes.hrl_continuous", f"{name}.yaml"))
     run_dir = tmp_path / "run"
     assert cli.main(["train", "ant_gather", *TINY, f"run_dir={run_dir}", "algo=hrac"]) == 0
     assert capsys.readouterr().out.strip().splitlines()[-1] == f"run_dir: {run_dir}"

@@ -97,3 +97,37 @@ def test_installed_console_script():
     assert res.returncode == 2 and res.stderr.strip().splitlines() == ["hrlfd: error: k must be ≥ 1, got 0"]
     res = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and "train" in res.stdout and "demo" in res.stdout
+
+
+def test_bad_input_and_help_are_answered_before_torch_loads():
+    """A bad override, an unknown recipe or algo, ``hrlfd config`` and ``--help`` are answered from the schemas
+    (:mod:`hrlfd.agents.discrete_config`, :mod:`hrlfd.agents.continuous_config`) and the YAML files alone: the
+    CLI has imported no torch by then, so a typo is not answered only after the seconds torch takes to load."""
+    code = """if True:
+        import contextlib, io, sys
+        from hrlfd.cli import main
+        for argv in (["train", "maze", "k=0"], ["train", "drawer_open", "frames=-1"],
+                     ["train", "ant_gather", "algo=bogus"], ["train", "nope"], ["config", "door_open", "algo=hrac"], ["--help"]):
+            err = io.StringIO()
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                try:
+                    status = main(argv)
+                except SystemExit as e:
+                    status = e.code
+            print(status, "torch" in sys.modules, err.getvalue().strip().splitlines()[:1])
+        print(all(f"hrlfd.agents.{f}_config" in sys.modules for f in ("discrete", "continuous")))
+    """
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.strip().splitlines()
+    assert lines == [
+        "2 False ['hrlfd: error: k must be ≥ 1, got 0']",
+        "2 False ['hrlfd: error: frames must be > 0, got -1']",
+        "2 False [\"hrlfd: error: unknown algo 'bogus'; expected one of "
+        "hrl0, hrac, hrl_rs, rbrs, lfd_hrl, lfd_hrl_ac, forger, a2, uof\"]",
+        "2 False [\"hrlfd: error: unknown recipe 'nope'; expected one of "
+        "maze, ant_maze, ant_gather, door_open, drawer_open\"]",
+        "0 False []",
+        "0 False []",
+        "True",  # the check sees what was imported: both schemas were
+    ], res.stdout

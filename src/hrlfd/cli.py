@@ -13,8 +13,8 @@ import importlib
 import sys
 from pathlib import Path
 
-from hrlfd.errors import HrlfdError
-from hrlfd.registry import RECIPES, build_config, recipe_module
+from hrlfd.errors import DemoError, HrlfdError, NonFiniteError
+from hrlfd.registry import RECIPES, build_config, recipe_module, recipe_schema
 
 #: ``hrlfd demo make TASK``: (module, function, *leading args); the function takes (…, quality, seed=…).
 DEMO_MAKERS: dict[str, tuple[str, ...]] = {
@@ -45,8 +45,7 @@ def resume_training(run_dir: Path, frames: str | int | None = None) -> Path:
     from hrlfd.run.directory import load_config
 
     saved = load_config(run_dir)
-    module = recipe_module(saved.get("recipe", ""))
-    require_saved_keys(module.Config, saved, run_dir)
+    require_saved_keys(recipe_schema(saved.get("recipe", "")), saved, run_dir)
     saved["run_dir"] = str(run_dir)
     old_frames = saved.get("frames")
     if frames is not None:
@@ -54,7 +53,7 @@ def resume_training(run_dir: Path, frames: str | int | None = None) -> Path:
     cfg = build_config(saved.get("recipe", ""), saved)
     if isinstance(old_frames, int) and cfg.frames < old_frames:
         raise HrlfdError(f"frames={cfg.frames} is below the run's {old_frames}: a run can only be extended")
-    return module.train(cfg, resume=True)
+    return recipe_module(cfg.recipe).train(cfg, resume=True)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -81,9 +80,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     else:
         if args.recipe is None:
             raise HrlfdError("name a recipe (hrlfd train maze ...) or give --resume RUN_DIR")
-        module = recipe_module(args.recipe)
-        cfg = build_config(args.recipe, overrides)
-        run_dir = module.train(cfg)
+        cfg = build_config(args.recipe, overrides)  # checked before the recipe (and torch) is imported
+        run_dir = recipe_module(args.recipe).train(cfg)
     print(f"run_dir: {run_dir}")
     return 0
 
@@ -91,9 +89,10 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_config(args: argparse.Namespace) -> int:
     """Every key of a recipe with its value, doc and range; with overrides or ``--run``, the resolved config."""
     from hrlfd.config import describe
-    from hrlfd.run.directory import load_config
 
     if args.run is not None:
+        from hrlfd.run.directory import load_config
+
         saved = load_config(Path(args.run))
         cfg = build_config(saved.get("recipe", ""), saved)
     else:
@@ -324,9 +323,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from hrlfd.data.demo import DemoError
-    from hrlfd.numerics import NonFiniteError
-
     args = build_parser().parse_args(argv)
     try:
         return args.fn(args)

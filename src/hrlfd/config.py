@@ -12,6 +12,9 @@ from omegaconf.errors import OmegaConfBaseException
 
 from hrlfd.errors import HrlfdError
 
+#: The values ``device=`` takes besides ``cuda:N``.
+DEVICES = ("auto", "cpu", "cuda")
+
 T = TypeVar("T")
 
 #: Variant presets (paper §5.3): η₂ adjacency, η₁ reachability, λ the controller's shaping, λ_h the manager's

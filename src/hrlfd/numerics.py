@@ -11,11 +11,9 @@ from collections.abc import Iterable
 
 import torch
 
-from hrlfd.errors import HrlfdError
+from hrlfd.errors import NonFiniteError
 
-
-class NonFiniteError(HrlfdError):
-    """A loss, gradient or parameter became NaN or ±inf."""
+__all__ = ["NonFiniteError", "check_grads", "check_loss", "check_params"]
 
 
 def check_loss(name: str, value: float, where: str) -> float:

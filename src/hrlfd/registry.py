@@ -1,5 +1,8 @@
 """The recipes the CLI knows (torchtune's registry): a name → the recipe module under ``hrlfd.recipes`` (shipped
-from the top-level ``recipes/``) and its task's YAML file under ``recipes/configs/``.
+from the top-level ``recipes/``), its config schema and its task's YAML file under ``recipes/configs/``.
+
+A config is read and checked from the schema and the file alone, without importing the recipe module (and so
+torch): a bad override is answered at once.
 
 A file name may hold ``{protocol}``: the ``protocol=`` override (default: the entry's) picks the file, so
 ``hrlfd train door_open protocol=standard`` reads ``door_open_standard.yaml``.
@@ -13,24 +16,30 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import hrlfd.recipes
 from hrlfd.errors import HrlfdError
+
+#: The recipes' YAML files (``recipes/configs/``, shipped as ``hrlfd.recipes.configs``).
+RECIPE_CONFIGS = Path(hrlfd.recipes.__file__).parent / "configs"
+
+DISCRETE = ("hrlfd.recipes.hrl_discrete", "hrlfd.agents.discrete_config:DiscreteConfig")
+CONTINUOUS = ("hrlfd.recipes.hrl_continuous", "hrlfd.agents.continuous_config:ContinuousConfig")
 
 
 @dataclass(frozen=True)
 class Entry:
     module: str
-    config: str | None  # file under recipes/configs/ (None: the module's Config carries its own defaults)
+    schema: str  # ``module:class`` of the config dataclass (a module that imports no torch)
+    config: str | None  # file under recipes/configs/ (None: the schema carries its own defaults)
     protocols: tuple[str, ...] = ()  # the values ``{protocol}`` may take, the default first
 
 
 RECIPES: dict[str, Entry] = {
-    "maze": Entry("hrlfd.recipes.hrl_discrete", "maze.yaml"),
-    "ant_maze": Entry("hrlfd.recipes.hrl_continuous", "ant_maze.yaml"),
-    "ant_gather": Entry("hrlfd.recipes.hrl_continuous", "ant_gather.yaml"),
-    "door_open": Entry("hrlfd.recipes.hrl_continuous", "door_open_{protocol}.yaml", ("paper", "standard")),
-    "drawer_open": Entry(
-        "hrlfd.recipes.hrl_continuous", "drawer_open_{protocol}.yaml", ("paper", "standard")
-    ),
+    "maze": Entry(*DISCRETE, "maze.yaml"),
+    "ant_maze": Entry(*CONTINUOUS, "ant_maze.yaml"),
+    "ant_gather": Entry(*CONTINUOUS, "ant_gather.yaml"),
+    "door_open": Entry(*CONTINUOUS, "door_open_{protocol}.yaml", ("paper", "standard")),
+    "drawer_open": Entry(*CONTINUOUS, "drawer_open_{protocol}.yaml", ("paper", "standard")),
 }
 
 
@@ -43,6 +52,12 @@ def _entry(name: str) -> Entry:
 def recipe_module(name: str) -> ModuleType:
     """The module of recipe ``name`` (one line naming the known ones if there is none)."""
     return importlib.import_module(_entry(name).module)
+
+
+def recipe_schema(name: str) -> type:
+    """The config dataclass of recipe ``name`` (the recipe module's ``Config``), imported without the recipe."""
+    module, cls = _entry(name).schema.split(":")
+    return getattr(importlib.import_module(module), cls)
 
 
 def config_file(name: str, overrides: list[str] | dict[str, Any] = ()) -> Path | None:
@@ -62,11 +77,11 @@ def config_file(name: str, overrides: list[str] | dict[str, Any] = ()) -> Path |
         if protocol not in entry.protocols:
             raise HrlfdError(f"unknown protocol {protocol!r}; expected one of {', '.join(entry.protocols)}")
         file = file.format(protocol=protocol)
-    return Path(recipe_module(name).__file__).parent / "configs" / file
+    return RECIPE_CONFIGS / file
 
 
 def build_config(name: str, overrides: list[str] | dict[str, Any] = ()) -> Any:
     """Recipe ``name``'s config: its schema, its task's YAML file, then ``overrides`` (validated)."""
     from hrlfd.config import parse_config
 
-    return parse_config(recipe_module(name).Config, overrides, base=config_file(name, overrides))
+    return parse_config(recipe_schema(name), overrides, base=config_file(name, overrides))

@@ -195,14 +195,14 @@ class MetaWorldTask:
     @property
     def waypoint_anchor(self) -> tuple[int, int] | None:
         """A²'s waypoints follow the object, whose position (obs[4:7]) each variation moves."""
-        from hrlfd.envs.metaworld_env import OBJECT_SLICE
+        from hrlfd.envs.metaworld_facts import OBJECT_SLICE
 
         return (OBJECT_SLICE.start, OBJECT_SLICE.stop)
 
     @property
     def waypoint_final(self) -> tuple[int, int] | None:
         """A²'s last waypoint: the task's goal xyz (obs[36:39]) as the hand's target."""
-        from hrlfd.envs.metaworld_env import GOAL_SLICE
+        from hrlfd.envs.metaworld_facts import GOAL_SLICE
 
         return (GOAL_SLICE.start, GOAL_SLICE.stop)
 
@@ -233,7 +233,7 @@ class MetaWorldTask:
         """Meta-World's horizon; null ``m``, ``subgoal_scale`` and manager noises from k and the workspace: σ =
         min(k · 1 cm, ½ · the workspace's smallest extent), exploration 0.6 σ, target smoothing 0.02 σ clipped at
         0.05 σ (``docs/results/continuous_design_notes.md``)."""
-        from hrlfd.envs.metaworld_env import HAND_WORKSPACE, MAX_PATH_LENGTH
+        from hrlfd.envs.metaworld_facts import HAND_WORKSPACE, MAX_PATH_LENGTH
 
         require(
             1 <= cfg.max_steps <= MAX_PATH_LENGTH and 1 <= cfg.eval_steps <= MAX_PATH_LENGTH,
@@ -261,7 +261,7 @@ def reach_radius(task: str, k: int) -> int:
     it within m steps of the demo's states, with one segment to spare: drawer 5 + 20 = 25, door 5 + 10 = 15.
     Unknown tasks get the widest range of the two.
     """
-    from hrlfd.envs.metaworld_env import OBJECT_RANGE
+    from hrlfd.envs.metaworld_facts import OBJECT_RANGE
 
     ranges = [OBJECT_RANGE[task]] if task in OBJECT_RANGE else list(OBJECT_RANGE.values())
     side = max(h - lo for low, high in ranges for lo, h in zip(low, high))
@@ -276,8 +276,7 @@ def get_task(name: str) -> Task:
     if name == "ant_gather":
         return AntTask("ant_gather", ANT_GATHER_ENV_ID, ANT_GATHER_OBS_DIM, has_goal=False)
     if name in ("door_open", "drawer_open"):
-        from hrlfd.data.metaworld_demos import METAWORLD_DEMO_ENV_IDS
-        from hrlfd.envs.metaworld_env import ACTION_DIM, OBS_DIM
+        from hrlfd.envs.metaworld_facts import ACTION_DIM, METAWORLD_DEMO_ENV_IDS, OBS_DIM
 
         return MetaWorldTask(name, METAWORLD_DEMO_ENV_IDS[name], OBS_DIM, ACTION_DIM)
     raise KeyError(name)

@@ -10,7 +10,6 @@ GIFs are written with Pillow (already required by matplotlib), so no video encod
 from __future__ import annotations
 
 import os
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,27 +18,7 @@ import torch
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from hrlfd.errors import HrlfdError
-
-
-def check_rendering() -> None:
-    """Raise a one-line :class:`HrlfdError` unless MuJoCo can render offscreen here."""
-    import mujoco
-
-    try:
-        with warnings.catch_warnings():  # glfw warns before it fails; the error below says it all
-            warnings.simplefilter("ignore")
-            model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
-            with mujoco.Renderer(model, 8, 8) as renderer:
-                renderer.update_scene(mujoco.MjData(model))
-                renderer.render()
-    except Exception as e:  # no display / no EGL: whatever the backend raises
-        backend = os.environ.get("MUJOCO_GL", "") or "default (glfw)"
-        first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise HrlfdError(
-            f"video=true needs offscreen rendering, which failed with MUJOCO_GL={backend} ({first}); "
-            "set MUJOCO_GL=egl"
-        ) from None
+from hrlfd.rendering import check_rendering as check_rendering
 
 
 class MujocoFrames:

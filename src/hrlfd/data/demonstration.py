@@ -14,11 +14,9 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 
+from hrlfd.errors import DemoError
+
 SUBGOAL_KINDS = ("absolute", "relative")
-
-
-class DemoError(ValueError):
-    """A demonstration that cannot be used; the message is one line naming the demo and the problem."""
 
 
 def _err(source: str, problem: str) -> DemoError:

@@ -47,6 +47,7 @@ from hrlfd.envs.metaworld_env import (
     make_metaworld_env,
     scripted_expert,
 )
+from hrlfd.envs.metaworld_facts import METAWORLD_DEMO_ENV_IDS as METAWORLD_DEMO_ENV_IDS
 
 #: quality → (action-noise std σ_q, delay probability p_q) per task; 5 is Meta-World's scripted expert itself.
 #: Level 1 is a suboptimal expert (≤ 70 % of 500-step episodes succeed, tested); door-open tolerates more noise than
@@ -56,10 +57,6 @@ TASK_QUALITY_LEVELS: dict[str, dict[int, tuple[float, float]]] = {
     "drawer_open": {1: (1.0, 0.7), 2: (0.8, 0.6), 3: (0.5, 0.45), 4: (0.3, 0.3), 5: (0.0, 0.0)},
 }
 QUALITY_LEVELS: tuple[int, ...] = (1, 2, 3, 4, 5)
-#: Demo env ids: the gymnasium id and the MT1 env name, e.g. ``"Meta-World/MT1/door-open-v3"``.
-METAWORLD_DEMO_ENV_IDS: dict[str, str] = {
-    task: f"Meta-World/MT1/{name}" for task, name in METAWORLD_TASKS.items()
-}
 _TASK_OF_ENV_ID = {v: k for k, v in METAWORLD_DEMO_ENV_IDS.items()}
 #: Slack around the hand workspace for demo states (the hand lags the clipped mocap target by a few mm).
 WORKSPACE_SLACK = 0.05

@@ -12,9 +12,10 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from hrlfd.config import DEVICES
 from hrlfd.errors import HrlfdError
 
-DEVICES = ("auto", "cpu", "cuda")
+__all__ = ["DEVICES"]
 
 
 def resolve_device(name: str) -> torch.device:
