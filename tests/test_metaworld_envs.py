@@ -205,9 +205,9 @@ def test_scripted_expert_types_range_and_no_input_mutation():
 def test_scripted_expert_succeeds_through_our_wrapper(task):
     """The dependency choice: Meta-World's own experts solve ≥ 90% of held-out variations on mujoco 4 + shim.
 
-    30 episodes per task: 3 variations for each of 10 env seeds. The door expert fails on a few variations whatever
-    the MuJoCo version (with mujoco 3.3.0 and no shim, the same seeds fail the same way), so 10 episodes would be
-    too few for a 90% threshold; upstream's own expert test asks for 80% over 30.
+    30 episodes per task: 10 variations for each of 3 env seeds (each seed draws its own 50). The door expert fails
+    on a few variations whatever the MuJoCo version (with mujoco 3.3.0 and no shim, the same seeds fail the same
+    way), so 10 episodes would be too few for a 90% threshold; upstream's own expert test asks for 80% over 30.
     """
     act = scripted_expert(task)
 
@@ -215,9 +215,9 @@ def test_scripted_expert_succeeds_through_our_wrapper(task):
         return td.set("action", act(td["observation"]))
 
     successes = []
-    for seed in range(100, 110):
+    for seed in range(100, 103):
         env = make_metaworld_env(task, seed=seed, terminate_on_success=True)
-        for _ in range(3):
+        for _ in range(10):
             td = env.rollout(500, expert, break_when_any_done=True)
             success = td["next", "success"].squeeze(-1)
             successes.append(bool(success.any()))
@@ -258,16 +258,17 @@ def test_expert_hand_targets_reproduce_the_scripted_experts_moves(task):
 @pytest.mark.parametrize("task", TASKS)
 def test_object_range_is_metaworlds_and_bounds_the_held_out_variations(task):
     """The recipes' reachability radius m is derived from OBJECT_RANGE: it must be the range Meta-World draws the
-    object from, and the evaluation variations' handles (obs[4:7] at reset: the object plus a fixed offset) must
-    spread no wider than it."""
+    object from, and the held-out variations' handles (obs[4:7] at reset: the object plus a fixed offset; 12
+    variations, six resets of two sub-envs) must spread no wider than it."""
     from hrlfd.envs.metaworld_batch import MetaWorldBatchEnv
 
     low, high = (np.array(b) for b in OBJECT_RANGE[task])
-    space = MetaWorldBatchEnv(task, 1, seed=0).envs[0].unwrapped._random_reset_space
+    env = MetaWorldBatchEnv(task, 2, seed=1000)  # each reset draws the next of a sub-env's 50 variations
+    space = env.envs[0].unwrapped._random_reset_space
     np.testing.assert_allclose(space.low[:3], low)
     np.testing.assert_allclose(space.high[:3], high)
-    objects = MetaWorldBatchEnv(task, 20, seed=1000).reset()["observation"][:, 4:7].numpy()
-    assert objects.shape == (20, 3)
+    objects = torch.cat([env.reset()["observation"][:, 4:7] for _ in range(6)]).numpy()
+    assert objects.shape == (12, 3) and len(np.unique(objects.round(4), axis=0)) == 12
     spread = np.ptp(objects, axis=0)
     assert (spread <= high - low + 1e-3).all()
     assert spread.max() > 0.05  # the variations do move the object

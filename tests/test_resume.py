@@ -49,7 +49,9 @@ def stopped(shared_maze_run) -> Path:
 
 
 def test_same_seed_same_metrics_bit_for_bit(tmp_path, reference):
-    assert train(tmp_path / "again") == 0
+    """The reference's seed again, with no checkpoint (the reference saves one every 400 frames), logs the same
+    metrics bit for bit: a run is deterministic and its checkpoints do not perturb it. Another seed differs."""
+    assert train(tmp_path / "again", "checkpoint_every=0") == 0
     assert rows(tmp_path / "again") == rows(reference)
     assert train(tmp_path / "other", "seed=1") == 0
     assert rows(tmp_path / "other") != rows(reference)  # the comparison can fail
@@ -80,22 +82,27 @@ def test_a_finished_run_is_extended_with_frames(tmp_path, capsys, reference):
     assert main(["train", "--resume", str(run_dir), "seed=3"]) == 2
 
 
-def test_checkpoints_do_not_perturb_the_run(tmp_path, reference):
-    assert train(tmp_path / "rare", "checkpoint_every=0") == 0
-    assert rows(tmp_path / "rare") == rows(reference)
-
-
-@pytest.mark.parametrize("stop", [400, 800, 1360, 2400], ids=["pretrain", "phase-change", "main", "last"])
-def test_resume_continues_as_if_never_stopped(tmp_path, capsys, monkeypatch, reference, stop):
+def test_resume_continues_as_if_never_stopped(tmp_path, capsys, monkeypatch, reference):
+    """One run stopped in every phase in turn (pre-training, the phase change, the main phase, the last batch),
+    resumed after each stop: every stop keeps exactly the reference's rows up to its frame, and the finished run
+    equals the uninterrupted one (no duplicate, no missing row, same losses)."""
     run_dir = tmp_path / "run"
-    with monkeypatch.context() as m:
-        stop_maze_at(m, stop)
-        assert train(run_dir) == 130
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and f"at frame {stop}" in err[0] and f"--resume {run_dir}" in err[0]
-    assert all(int(r["frames"]) <= stop for r in rows(run_dir))
-    assert main(["train", "--resume", str(run_dir)]) == 0
-    assert rows(run_dir) == rows(reference)  # no duplicate, no missing row, same losses
+    ref = rows(reference)
+    argv = ["train", "maze", *TINY, f"run_dir={run_dir}"]
+    for stop in (400, 800, 1360, 2400):  # pretrain, phase-change, main, last
+        with monkeypatch.context() as m:
+            stop_maze_at(m, stop)
+            assert main(argv) == 130, stop
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"at frame {stop}" in err[0] and f"--resume {run_dir}" in err[0], err
+        got, want = rows(run_dir), [r for r in ref if int(r["frames"]) <= stop]
+        assert len(got) == len(want), stop
+        for g, w in zip(got, want):  # the header gains the columns first logged after the stop
+            assert g == {k: w[k] for k in g} and not any(w[k] for k in w.keys() - g.keys()), stop
+        assert not (run_dir / "curve.png").is_file()
+        argv = ["train", "--resume", str(run_dir)]
+    assert main(argv) == 0
+    assert rows(run_dir) == ref
     assert (run_dir / "curve.png").is_file()
 
 

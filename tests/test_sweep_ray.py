@@ -14,8 +14,7 @@ from pathlib import Path
 
 from conftest import TINY_MAZE
 
-RUN = [o for o in TINY_MAZE if not o.startswith(("frames=", "progress="))]
-FRAMES = 4000
+RUN = [o for o in TINY_MAZE if not o.startswith("progress=")]  # 2,400 frames, an evaluation every 800
 
 
 def rows(path: Path) -> list[dict[str, str]]:
@@ -44,7 +43,7 @@ def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path)
     from hrlfd.cli import main
 
     sweep = tmp_path / "sw"
-    grid = ["seed=0,1", "algo=hrac", f"frames={FRAMES}", *RUN, "logger=csv", "checkpoint_every=800"]
+    grid = ["seed=0,1", "algo=hrac", *RUN, "logger=csv", "checkpoint_every=800"]
     proc = _sweep("maze", *grid, "max_concurrent=1", "--dir", str(sweep))
     first, second = sweep / "runs" / "s0", sweep / "runs" / "s1"
     deadline = time.monotonic() + 600
@@ -70,7 +69,7 @@ def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path)
     assert log.count(" fresh: ") == 1 and log.count(" resume: ") == 1
     for seed, run in ((0, first), (1, second)):
         plain = tmp_path / f"plain-s{seed}"
-        args = [f"seed={seed}", "algo=hrac", f"frames={FRAMES}", *RUN, "logger=csv", "checkpoint_every=800"]
+        args = [f"seed={seed}", "algo=hrac", *RUN, "logger=csv", "checkpoint_every=800"]
         assert main(["train", "maze", *args, "progress=false", f"run_dir={plain}"]) == 0
         assert rows(run / "metrics.csv") == rows(plain / "metrics.csv")
     assert "| maze | 2 of 2 (0–1) |" in out  # the report printed at the end
