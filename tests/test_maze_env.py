@@ -7,6 +7,7 @@ from hrlfd.envs.maze import (
     MazeEnv,
     all_pairs_adjacent,
     bfs_distances,
+    free_cell_distances,
     free_cells,
     wall_grid,
 )
@@ -18,6 +19,21 @@ def test_layout_facts():
     assert not walls[MAZE_START] and not walls[MAZE_GOAL]
     assert len(free_cells()) == 126
     assert bfs_distances()[MAZE_START] == 58
+
+
+def test_free_cell_distances_are_shortest_paths_between_every_pair():
+    """d(i, i) = 0 and, for j ≠ i, d(i, j) = 1 + the least d(i, n) over j's free 4-neighbours n (Bellman), for
+    every source i at once; symmetric; the start–goal entry is the layout's 58."""
+    cells, dist = free_cells(), free_cell_distances()
+    assert dist.shape == (126, 126) and dist.dtype == torch.int64 and (dist >= 0).all()
+    assert torch.equal(dist, dist.T) and (dist.diagonal() == 0).all()
+    neighbour = (cells[:, None, :] - cells[None, :, :]).abs().sum(-1) == 1  # (F, F)
+    via = torch.where(neighbour[None, :, :], dist[:, None, :], 10**6).amin(-1)  # (source, j): min over n of j
+    off = ~torch.eye(126, dtype=torch.bool)
+    assert torch.equal(dist[off], (via + 1)[off])
+    index = {tuple(c): i for i, c in enumerate(cells.tolist())}
+    assert dist[index[MAZE_START], index[MAZE_GOAL]] == 58
+    assert torch.equal(dist[:, index[MAZE_GOAL]], bfs_distances()[cells[:, 0], cells[:, 1]])
 
 
 def test_specs_batched_and_single():

@@ -48,18 +48,25 @@ def wall_grid() -> torch.Tensor:
 
 def bfs_distances(target: tuple[int, int] = MAZE_GOAL) -> torch.Tensor:
     """BFS distance of every cell to ``target`` (int64, −1 on walls and unreachable cells)."""
-    walls = wall_grid()
-    dist = torch.full(MAZE_SHAPE, -1, dtype=torch.int64)
-    dist[target] = 0
+    walls = wall_grid().tolist()
+    h, w = MAZE_SHAPE
+    dist = [[-1] * w for _ in range(h)]
+    dist[target[0]][target[1]] = 0
     queue = deque([target])
     while queue:
         r, c = queue.popleft()
         for dr, dc in ACTION_MOVES:
             nr, nc = r + dr, c + dc
-            if not walls[nr, nc] and dist[nr, nc] < 0:
-                dist[nr, nc] = dist[r, c] + 1
+            if not walls[nr][nc] and dist[nr][nc] < 0:
+                dist[nr][nc] = dist[r][c] + 1
                 queue.append((nr, nc))
-    return dist
+    return torch.tensor(dist, dtype=torch.int64)
+
+
+def free_cell_distances() -> torch.Tensor:
+    """(F, F) int64 BFS step distances between the free cells (order of :func:`free_cells`), one BFS per cell."""
+    cells = free_cells()
+    return torch.stack([bfs_distances((int(r), int(c)))[cells[:, 0], cells[:, 1]] for r, c in cells])
 
 
 def free_cells() -> torch.Tensor:
@@ -215,8 +222,7 @@ class MazeEnv(EnvBase):
 
 def all_pairs_adjacent(k: int) -> torch.Tensor:
     """(126, 126) bool: BFS distance between free cells ``i`` and ``j`` (order of :func:`free_cells`) is ≤ k."""
-    cells = free_cells()
-    dist = torch.stack([bfs_distances((int(r), int(c)))[cells[:, 0], cells[:, 1]] for r, c in cells])
+    dist = free_cell_distances()
     return (dist >= 0) & (dist <= k)
 
 
@@ -228,7 +234,7 @@ def cell_distance_table() -> torch.Tensor:
     steps to the free cells around it (and 0 to itself).
     """
     cells = free_cells()
-    bfs = torch.stack([bfs_distances((int(r), int(c)))[cells[:, 0], cells[:, 1]] for r, c in cells]).float()
+    bfs = free_cell_distances().float()
     h, w = MAZE_SHAPE
     grid = torch.stack(torch.meshgrid(torch.arange(h), torch.arange(w), indexing="ij"), -1).reshape(-1, 2)
     manhattan = (grid[:, None, :] - cells[None, :, :]).abs().sum(-1).float()  # (H·W, F)
