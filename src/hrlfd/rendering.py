@@ -16,6 +16,8 @@ def check_rendering() -> None:
     context exists (Mesa's llvmpipe), it crashes the process (SIGSEGV), and a video run imports it anyway.
     """
     import tensordict  # noqa: F401
+
+    # isort: split
     import mujoco
 
     try:
