@@ -411,6 +411,13 @@ class ManagerConfig:
     man_noise: float | None = knob(_, "std of the manager's exploration noise", "non_negative")
 
 
+@dataclasses.dataclass
+class AgentConfig(
+    UOFConfig, A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig
+):
+    """Every shared section of a two-level agent's config; each family's schema adds its own keys."""
+
+
 def validate_common(cfg: Any, loggers: tuple[str, ...], devices: tuple[str, ...]) -> None:
     """The checks every recipe's config shares: the algo preset, every knob's range, the run keys, the demo."""
     apply_algo_preset(cfg)

@@ -8,19 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hrlfd.config import (
-    DEVICES,
-    A2Config,
-    AdjacencyConfig,
-    ForgERConfig,
-    HierarchyConfig,
-    ManagerConfig,
-    RunConfig,
-    UOFConfig,
-    knob,
-    require,
-    validate_common,
-)
+from hrlfd.config import DEVICES, AgentConfig, knob, require, validate_common
 from hrlfd.run.logging import LOGGERS
 from hrlfd.tasks import TASK_NAMES, Task, get_task
 
@@ -28,9 +16,7 @@ _ = "???"
 
 
 @dataclass
-class ContinuousConfig(
-    UOFConfig, A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig
-):
+class ContinuousConfig(AgentConfig):
     """The continuous agent's keys: the shared sections (:mod:`hrlfd.config`) and the family's own. Keys a task's
     file leaves null are derived by its task (:meth:`hrlfd.tasks.Task.resolve`); ``algo`` fills η₂, η₁, λ."""
 

@@ -10,19 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
-from hrlfd.config import (
-    DEVICES,
-    A2Config,
-    AdjacencyConfig,
-    ForgERConfig,
-    HierarchyConfig,
-    ManagerConfig,
-    RunConfig,
-    UOFConfig,
-    knob,
-    require,
-    validate_common,
-)
+from hrlfd.config import DEVICES, AgentConfig, knob, require, validate_common
 from hrlfd.registry import RECIPE_CONFIGS
 from hrlfd.run.logging import LOGGERS
 
@@ -30,9 +18,7 @@ _ = "???"
 
 
 @dataclass
-class DiscreteConfig(
-    UOFConfig, A2Config, ForgERConfig, ManagerConfig, AdjacencyConfig, HierarchyConfig, RunConfig
-):
+class DiscreteConfig(AgentConfig):
     """The Maze agent's keys: the shared sections (:mod:`hrlfd.config`) and the discrete family's own, with the
     values of ``recipes/configs/maze.yaml``."""
 
