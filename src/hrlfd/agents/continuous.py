@@ -1,6 +1,7 @@
-"""The continuous two-level agent (HRAC's Ant agent, with HRLfD-RbRS's terms) on every continuous task: its config
-keys, networks, losses, optimizers and replay buffers, built from a :class:`ContinuousConfig`, and how it learns
-(the update schedule, the manager's off-policy-corrected TD3 iteration).
+"""The continuous two-level agent (HRAC's Ant agent, with HRLfD-RbRS's terms) on every continuous task: its
+networks, losses, optimizers and replay buffers, built from a
+:class:`~hrlfd.agents.continuous_config.ContinuousConfig` (its keys live there), and how it learns (the update
+schedule, the manager's off-policy-corrected TD3 iteration).
 
 A TD3 manager proposing relative subgoals g ∈ [−σ, σ]^d every k steps (explored with Gaussian noise, with HRAC's
 adjacency hinge η₂ and the paper's reachability hinge η₁); a TD3 controller on (s̄, g), s̄ the state with the

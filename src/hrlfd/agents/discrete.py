@@ -1,5 +1,5 @@
 """The discrete two-level agent (HRAC's Maze agent, with HRLfD-RbRS's terms): its networks, losses and
-optimizers, built from a :class:`~hrlfd.recipes.hrl_discrete.DiscreteConfig`.
+optimizers, built from a :class:`~hrlfd.agents.discrete_config.DiscreteConfig` (its keys live there).
 
 A TD3 manager with sigmoid-squashed absolute (row, col) subgoals, explored by ψ-filtered noise
 (:class:`~hrlfd.modules.hierarchical.ManagerStep`); an A2C controller over 4 actions on (s, g); ψ, the
