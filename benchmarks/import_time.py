@@ -8,21 +8,16 @@ and of the CLI's answer to a bad override (``hrlfd train maze k=0``). It asserts
 from __future__ import annotations
 
 import argparse
-import statistics
 import subprocess
 import sys
-import time
+
+from maze_table_speed import median_seconds  # this directory is on sys.path when run as a script
 
 MODULES = ("torch", "tensordict", "torchrl", "hrlfd.envs.maze", "hrlfd.recipes.hrl_discrete", "hrlfd.cli")
 
 
 def seconds(code: list[str], rounds: int) -> float:
-    times = []
-    for _ in range(rounds):
-        start = time.perf_counter()
-        subprocess.run([sys.executable, *code], capture_output=True, check=False)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return median_seconds(lambda: subprocess.run([sys.executable, *code], capture_output=True), rounds)
 
 
 def main() -> None:
