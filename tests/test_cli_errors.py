@@ -131,3 +131,12 @@ def test_bad_input_and_help_are_answered_before_torch_loads():
         "0 False []",
         "True",  # the check sees what was imported: both schemas were
     ], res.stdout
+
+
+def test_the_registry_schema_is_each_recipe_modules_config():
+    """The registry names each recipe's schema apart from its module (so a config is checked without torch);
+    both must be the one class that ``hrlfd eval`` and ``--resume`` rebuild a saved config with."""
+    from hrlfd.registry import RECIPES, recipe_module, recipe_schema
+
+    for name in RECIPES:
+        assert recipe_schema(name) is recipe_module(name).Config, name
