@@ -65,7 +65,8 @@ def make_collector(
 ):
     """TorchRL's ``Collector`` on ``env_fn()`` in this process (its carrier and env state checkpoint exactly), or
     with ``num_workers > 0`` a ``MultiSyncCollector`` over that many processes, batches stacked
-    ``[workers, envs, T]``, ``frames_per_batch`` per worker. ``set_seed`` gives every worker its own env, torch and
+    ``[workers, envs, T]``, ``frames_per_batch`` per worker, started from a fork server that has imported this
+    process's modules (:mod:`hrlfd.run.workers`). ``set_seed`` gives every worker its own env, torch and
     NumPy seeds; ``update_policy_weights_`` ships every parameter and buffer of ``policy`` (both levels, the
     manager's mode) to the workers.
 
@@ -98,6 +99,9 @@ def make_collector(
         collector.update_policy_weights_()  # the remote copies start from the trainer's weights and modes
         return collector
     if num_workers > 0:
+        from hrlfd.run.workers import start_workers_from_forkserver
+
+        start_workers_from_forkserver()
         collector = MultiSyncCollector(
             [env_fn] * num_workers,
             policy,
