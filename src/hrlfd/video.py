@@ -22,15 +22,29 @@ from hrlfd.rendering import check_rendering as check_rendering
 
 
 class MujocoFrames:
-    """A rollout callback that renders ``model``/``data`` after each step from ``camera`` (flipped if asked)."""
+    """A rollout callback that renders ``model``/``data`` after each step from ``camera`` (flipped if asked).
+
+    ``shadows=False`` (the default) turns the scene's shadows and reflections off: on a software OpenGL (Mesa's
+    llvmpipe, what ``MUJOCO_GL=egl`` gives a machine without a GPU) they are most of a frame's cost, and the
+    agent's motion reads the same without them (timings: ``docs/results/micro_benchmarks.md``)."""
 
     def __init__(
-        self, model, data, *, camera: str | int = -1, height: int = 240, width: int = 320, flip=False
+        self,
+        model,
+        data,
+        *,
+        camera: str | int = -1,
+        height: int = 240,
+        width: int = 320,
+        flip=False,
+        shadows: bool = False,
     ):
         import mujoco
 
         self.data, self.camera, self.flip = data, camera, flip
         self.renderer = mujoco.Renderer(model, height, width)
+        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION):
+            self.renderer.scene.flags[flag] = shadows
         self.frames: list[np.ndarray] = []
 
     def capture(self) -> None:
