@@ -107,17 +107,6 @@ def test_import_hrlfd_registers_the_ant_ids_without_mujoco() -> None:
     assert (registered, mujoco) == ("True", "False")
 
 
-def test_metaworld_shim_applies_on_import_of_the_env_module() -> None:
-    needed, applied = _fresh(
-        "from hrlfd.envs import metaworld_compat as c\n"
-        "needed = c.needed_patches()\n"
-        "import hrlfd.envs.metaworld_env\n"
-        "print(','.join(needed) or '-', ','.join(c.applied_patches()) or '-')"
-    )
-    assert needed != "-"  # the pinned metaworld 3.0.0 + mujoco 4 need the shim
-    assert applied == needed
-
-
 def test_public_surfaces_export_what_they_list() -> None:
     import hrlfd.envs
     import hrlfd.losses
@@ -132,12 +121,17 @@ def test_public_surfaces_export_what_they_list() -> None:
         _ = hrlfd.envs.NoSuchEnv
 
 
-def test_envs_package_loads_an_env_module_only_on_first_use() -> None:
-    code = (
-        "import sys, hrlfd.envs; m = 'hrlfd.envs.metaworld_env'; a = (m in sys.modules, 'mujoco' in sys.modules); "
-        "from hrlfd.envs import MetaWorldEnv; print(*a, m in sys.modules, MetaWorldEnv.__module__ == m)"
+def test_an_env_module_loads_on_first_use_and_metaworlds_applies_its_shim() -> None:
+    """``import hrlfd.envs`` loads no env module and no MuJoCo; the first ``hrlfd.envs.MetaWorldEnv`` loads
+    ``hrlfd.envs.metaworld_env``, which applies every patch the pinned metaworld + mujoco need."""
+    *loaded, needed, applied = _fresh(
+        "import sys, hrlfd.envs; m = 'hrlfd.envs.metaworld_env'; a = (m in sys.modules, 'mujoco' in sys.modules)\n"
+        "from hrlfd.envs import metaworld_compat as c\n"
+        "needed = c.needed_patches()\n"
+        "from hrlfd.envs import MetaWorldEnv\n"
+        "print(*a, m in sys.modules, MetaWorldEnv.__module__ == m, ','.join(needed) or '-',"
+        " ','.join(c.applied_patches()) or '-')"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
-    ).stdout.split()
-    assert out == ["False", "False", "True", "True"]
+    assert loaded == ["False", "False", "True", "True"]
+    assert needed != "-"  # the pinned metaworld 3.0.0 + mujoco 4 need the shim
+    assert applied == needed
