@@ -1,8 +1,8 @@
 """How the collector's worker processes start: from a fork server that has imported the run's modules once.
 
 ``import torchrl`` makes ``spawn`` the start method, so each of TorchRL's ``MultiSyncCollector`` workers is a fresh
-interpreter that imports torch, tensordict, TorchRL and the env's modules again before its first step (about 5 s
-of CPU each on these machines; ``docs/results/test_suite.md``). Under ``forkserver`` one server process does
+interpreter that imports torch, tensordict, TorchRL and the env's modules again before its first step (seconds
+of CPU each: ``docs/results/micro_benchmarks.md``). Under ``forkserver`` one server process does
 those imports once, and every worker is a fork of it: the same clean, single-threaded, CUDA-free parent that
 ``spawn`` guarantees, with the imports already done. Pickling, seeding and the data workers return are the
 same under both, so a run's metrics do not depend on which one started its workers (tested).
