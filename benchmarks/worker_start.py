@@ -22,7 +22,7 @@ CHILD = r"""
 import functools, json, multiprocessing as mp, sys, time
 import torch
 import hrlfd.run.workers as workers
-from hrlfd.registry import build_config
+from hrlfd.registry import build_config, recipe_module
 from hrlfd.training import close_collector, make_collector
 
 def main(recipe, start, n, second):
@@ -30,16 +30,10 @@ def main(recipe, start, n, second):
     if start == "spawn":
         workers.start_workers_from_forkserver = lambda: mp.get_start_method()
     cfg = build_config(recipe, [f"num_workers={n}", "rollout_len=10", "demo=null", "algo=hrac"])
-    if recipe == "maze":
-        import hrlfd.recipes.hrl_discrete as r
-        agent = r.make_agent(cfg, torch.device("cpu"))
-        env_fn = functools.partial(r.make_env, cfg, cfg.num_envs, cfg.seed)
-        per_worker = cfg.frames_per_batch
-    else:
-        import hrlfd.recipes.hrl_continuous as r
-        agent = r.make_agent(cfg, torch.device("cpu"))
-        env_fn = functools.partial(r.make_env, cfg, cfg.num_envs, cfg.seed)
-        per_worker = cfg.num_envs * cfg.rollout_len
+    r = recipe_module(recipe)
+    agent = r.make_agent(cfg, torch.device("cpu"))
+    env_fn = functools.partial(r.make_env, cfg, cfg.num_envs, cfg.seed)
+    per_worker = getattr(cfg, "frames_per_batch", cfg.num_envs * cfg.rollout_len)  # the Maze has its own
     times = []
     for _ in range(2 if second else 1):
         t = time.perf_counter()
