@@ -5,7 +5,7 @@ Sweep: ``hrlfd sweep maze seed=0-3 frames=F max_concurrent=2`` (Ray Tune on a lo
 Both with ``logger=none``, one thread per run, on an otherwise idle machine (pause other work first); the sweep's
 figure includes starting and stopping Ray. Figures: ``docs/results/micro_benchmarks.md``.
 
-    python benchmarks/sweep_overhead.py [--frames 100000] [--out benchmarks/out/sweep_overhead]
+    python benchmarks/sweep_overhead.py [--frames 100000] [--rounds 1] [--out benchmarks/out/sweep_overhead]
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import time
@@ -78,18 +79,23 @@ def by_sweep(out: Path, frames: int, env: dict[str, str]) -> float:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=100_000)
+    p.add_argument("--rounds", type=int, default=1, help="interleaved rounds (by hand, sweep, by hand, …)")
     p.add_argument("--out", type=Path, default=Path("benchmarks/out/sweep_overhead"))
     a = p.parse_args()
-    if a.out.exists():
-        shutil.rmtree(a.out)
-    a.out.mkdir(parents=True)
     env = dict(os.environ, OMP_NUM_THREADS="1", WANDB_MODE="offline", WANDB_SILENT="true")
-    hand = by_hand(a.out, a.frames, env)
-    print(f"by hand, two at a time: {hand:7.1f} s", flush=True)
-    sweep = by_sweep(a.out, a.frames, env)
-    print(f"hrlfd sweep (2 at once): {sweep:7.1f} s")
+    hands, sweeps = [], []
+    for r in range(a.rounds):
+        if a.out.exists():
+            shutil.rmtree(a.out)
+        a.out.mkdir(parents=True)
+        hands.append(by_hand(a.out, a.frames, env))
+        print(f"round {r}: by hand, two at a time: {hands[-1]:7.1f} s", flush=True)
+        sweeps.append(by_sweep(a.out, a.frames, env))
+        print(f"round {r}: hrlfd sweep (2 at once): {sweeps[-1]:7.1f} s", flush=True)
+    hand, sweep = statistics.median(hands), statistics.median(sweeps)
     print(
-        f"sweep / by hand: {sweep / hand:.3f}  ({len(SEEDS)} Maze runs of {a.frames} frames, {os.cpu_count()} cores)"
+        f"median of {a.rounds}: by hand {hand:.1f} s, sweep {sweep:.1f} s, sweep / by hand: {sweep / hand:.3f}"
+        f"  ({len(SEEDS)} Maze runs of {a.frames} frames, {os.cpu_count()} cores)"
     )
 
 

@@ -25,11 +25,21 @@ def _max_concurrent(items: list[str]) -> tuple[list[str], int | None]:
     return rest, value
 
 
+def _print_report(sweep_dir: Path) -> None:
+    """The sweep's closing table (``hrlfd report`` draws the curves too)."""
+    from hrlfd.sweep.report import report
+
+    try:
+        table, _ = report(sweep_dir, plot=False)
+        print(table, flush=True)
+    except HrlfdError as e:  # several recipes: the report needs --metric/--target
+        print(f"(report: {e})", flush=True)
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from hrlfd.registry import build_config
     from hrlfd.sweep.driver import create_sweep, run_sweep
     from hrlfd.sweep.grid import load_config_set, make_trials
-    from hrlfd.sweep.report import report
 
     items = list(args.items)
     if args.resume is not None:
@@ -43,7 +53,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if items:
             raise HrlfdError(f"a resumed sweep takes no overrides but max_concurrent=N, got {items}")
         sweep_dir = Path(args.resume)
-        statuses = run_sweep(sweep_dir, address=args.address, max_concurrent=max_concurrent, resume=True)
+        statuses = run_sweep(
+            sweep_dir,
+            address=args.address,
+            max_concurrent=max_concurrent,
+            resume=True,
+            then=lambda: _print_report(sweep_dir),
+        )
     else:
         if args.recipe is None or "=" in args.recipe:
             raise HrlfdError(
@@ -62,13 +78,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         sweep_dir = Path(args.dir or f"runs/sweeps/{args.recipe}-{time.strftime('%Y%m%d-%H%M%S')}")
         create_sweep(sweep_dir, trials, max_concurrent)
         print(f"sweep_dir: {sweep_dir} ({len(trials)} trials)", flush=True)
-        statuses = run_sweep(sweep_dir, address=args.address, max_concurrent=max_concurrent)
+        statuses = run_sweep(
+            sweep_dir,
+            address=args.address,
+            max_concurrent=max_concurrent,
+            then=lambda: _print_report(sweep_dir),
+        )
     failed = sorted(n for n, s in statuses.items() if s != "TERMINATED")
-    try:
-        table, _ = report(sweep_dir, plot=False)  # the table; hrlfd report draws the curves too
-        print(table)
-    except HrlfdError as e:  # several recipes: the report needs --metric/--target
-        print(f"(report: {e})")
     if failed:
         print(f"hrlfd: {len(failed)} trial(s) failed: {', '.join(failed)}; logs: {sweep_dir}/logs/")
         return 1

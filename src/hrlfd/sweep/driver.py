@@ -10,10 +10,11 @@ trial still skips or resumes its run from its run directory (:func:`hrlfd.sweep.
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import os
 import shutil
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -76,12 +77,16 @@ def run_sweep(
     max_concurrent: int | None = None,
     resume: bool = False,
     num_cpus: int | None = None,
+    then: Callable[[], None] | None = None,
 ) -> dict[str, str]:
     """Run (or with ``resume``, continue) the sweep in ``sweep_dir``; returns each trial's Tune status
-    (``TERMINATED`` or ``ERROR``) by name. ``num_cpus`` caps a local Ray (default: every core it sees)."""
+    (``TERMINATED`` or ``ERROR``) by name. ``num_cpus`` caps a local Ray (default: every core it sees).
+    ``then()`` runs once every trial has ended, while the local Ray shuts down (the closing table)."""
     import ray
     from ray import tune
+    from ray.tune.logger import JsonLoggerCallback
 
+    from hrlfd.sweep.callbacks import PreloadReport
     from hrlfd.sweep.trial import run_trial
 
     sweep_dir = Path(sweep_dir).resolve()
@@ -90,6 +95,9 @@ def run_sweep(
     if max_concurrent is None:
         max_concurrent = spec.get("max_concurrent")
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
+    # of Tune's per-trial loggers only the JSON one (its result grid reads it): loading the TensorBoard one
+    # delays the first trial by seconds, and each run's metrics.csv is the record anyway
+    os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")
     # Ray starts its workers at niceness 15; a trial's run is the work here, on equal terms with any other process
     os.environ.setdefault("RAY_worker_niceness", "0")
     started = not ray.is_initialized()
@@ -120,16 +128,30 @@ def run_sweep(
                 },
                 tune_config=tune.TuneConfig(
                     max_concurrent_trials=max_concurrent,
+                    reuse_actors=True,  # a finished trial's Ray worker takes the next trial (no new process)
                     trial_name_creator=lambda t: t.config["trial"]["name"],
                     trial_dirname_creator=lambda t: t.config["trial"]["name"],
                 ),
-                run_config=tune.RunConfig(storage_path=str(sweep_dir), name=TUNE_NAME, verbose=0),
+                run_config=tune.RunConfig(
+                    storage_path=str(sweep_dir),
+                    name=TUNE_NAME,
+                    verbose=0,
+                    callbacks=[JsonLoggerCallback(), PreloadReport()],
+                ),
             )
         grid = tuner.fit()
-        return {r.config["trial"]["name"]: "ERROR" if r.error else "TERMINATED" for r in grid}
-    finally:
+        statuses = {r.config["trial"]["name"]: "ERROR" if r.error else "TERMINATED" for r in grid}
+    except BaseException:
         if started:
             ray.shutdown()
+        raise
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        closing = pool.submit(then) if then is not None else None
+        if started:
+            ray.shutdown()
+        if closing is not None:
+            closing.result()
+    return statuses
 
 
 __all__ = ["create_sweep", "load_sweep", "run_sweep"]
