@@ -14,6 +14,8 @@ from pathlib import Path
 
 from conftest import TINY_MAZE
 
+from hrlfd.run.lock import RunLock, _pid_alive
+
 RUN = [o for o in TINY_MAZE if not o.startswith("progress=")]  # 2,400 frames, an evaluation every 800
 
 
@@ -34,9 +36,11 @@ def _sweep(*argv: str) -> subprocess.Popen:
     )
 
 
-def _alive(pattern: str) -> bool:
-    out = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
-    return bool(out.stdout.strip())
+def _training_pid(run_dir: Path) -> int:
+    """The pid of the live ``hrlfd train`` process that holds ``run_dir``'s lock."""
+    pid = RunLock(run_dir).owner()
+    assert pid is not None and _pid_alive(pid), "the trial's run holds no live lock"
+    return pid
 
 
 def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path):
@@ -47,15 +51,25 @@ def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path)
     proc = _sweep("maze", *grid, "max_concurrent=1", "--dir", str(sweep))
     first, second = sweep / "runs" / "s0", sweep / "runs" / "s1"
     deadline = time.monotonic() + 600
+    parents = {}  # trial → the parent of its training process
     while not ((first / "curve.png").is_file() and len(rows_or_empty(second / "metrics.csv")) >= 1):
         assert proc.poll() is None, proc.stdout.read()
         assert time.monotonic() < deadline, "the sweep did not reach its second trial's first evaluation"
+        for run in (first, second):
+            owner = RunLock(run).owner() if run.name not in parents else None
+            if owner is not None and _pid_alive(owner):
+                parents[run.name] = _parent(owner)
         time.sleep(0.1)
+    training = _training_pid(second)
+    # the second trial ran on the first one's Ray worker, forked from the fork server that worker started
+    assert parents.get("s0") is not None and parents.get("s1") == parents["s0"], parents
+    server = Path(f"/proc/{parents['s0']}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    assert "multiprocessing.forkserver" in server, server
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not (second / "curve.png").is_file()  # killed with its trial unfinished
     deadline = time.monotonic() + 60
-    while _alive(str(second)):  # the trial's training process dies with its Ray worker
+    while _pid_alive(training):  # the trial's training process dies with its Ray worker
         assert time.monotonic() < deadline, "a trial's training process outlived the killed sweep"
         time.sleep(0.5)
     finished = (first / "metrics.csv").read_bytes()
@@ -73,6 +87,14 @@ def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path)
         assert main(["train", "maze", *args, "progress=false", f"run_dir={plain}"]) == 0
         assert rows(run / "metrics.csv") == rows(plain / "metrics.csv")
     assert "| maze | 2 of 2 (0–1) |" in out  # the report printed at the end
+
+
+def _parent(pid: int) -> int | None:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return int(f.read().rsplit(")", 1)[1].split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def rows_or_empty(path: Path) -> list[dict[str, str]]:

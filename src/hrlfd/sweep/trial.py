@@ -7,17 +7,21 @@ rerun, an unfinished one continues with ``hrlfd train --resume`` from its latest
 child dies with its Ray worker (``PR_SET_PDEATHSIG``: SIGTERM, which makes it checkpoint and stop). A child
 process rather than the Tune worker itself, because a run installs signal handlers (the main thread's only, and
 Tune runs a function trainable in a thread) and sets its process's threads and allocator.
+
+The child is forked from a fork server (:mod:`multiprocessing`'s ``forkserver``) that the Ray worker starts with
+its first trial and that has imported torch, TorchRL and the recipe's modules once: with Tune reusing a worker
+for the next trial, each later trial's run starts without those seconds of imports. The server exits with the
+Ray worker, and the child with the server.
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import math
+import multiprocessing as mp
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import time
 from collections.abc import Iterator
@@ -45,8 +49,8 @@ def run_state(run_dir: Path) -> str:
 
 
 def trial_command(trial: Trial, run_dir: Path, group: str, state: str) -> list[str]:
-    """The ``hrlfd train`` command line of the trial in ``state`` (``"resume"`` or ``"fresh"``)."""
-    base = [sys.executable, "-m", "hrlfd.cli", "train"]
+    """The ``hrlfd`` arguments (``train …``) of the trial in ``state`` (``"resume"`` or ``"fresh"``)."""
+    base = ["train"]
     if state == "resume":  # the saved config, run on to the trial's frames (extending a shorter finished run)
         frames = [o for o in trial.overrides if o.split("=", 1)[0] == "frames"]
         return [*base, "--resume", str(run_dir), *frames[-1:]]
@@ -105,6 +109,47 @@ def child_env() -> dict[str, str]:
     return env
 
 
+def train_in_child(argv: list[str], log: str, env: dict[str, str], cwd: str) -> None:
+    """The child's body: ``hrlfd`` ``argv`` with its output appended to ``log``; exits with the CLI's code."""
+    _die_with_parent()
+    if os.getppid() == 1:  # the server died before the line above
+        raise SystemExit(1)
+    fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+    os.environ.clear()
+    os.environ.update(env)
+    os.chdir(cwd)
+    sys.argv = ["hrlfd", *argv]
+    from hrlfd.cli import main
+
+    raise SystemExit(main(argv))
+
+
+def start_child(trial: Trial, argv: list[str], log: Path) -> mp.process.BaseProcess:
+    """``hrlfd argv`` in a process forked from this worker's fork server (started at the first call, importing
+    torch, TensorDict, TorchRL and the trial's recipe module), or spawned where there is no fork server."""
+    from hrlfd.registry import RECIPES
+
+    env = child_env()
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # the server's torch reads them at import
+            os.environ[var] = "1"
+        entry = RECIPES.get(trial.recipe)
+        mp.set_forkserver_preload(
+            ["torch", "tensordict", "torchrl", "hrlfd.cli", *([entry.module] if entry else [])]
+        )
+    else:
+        ctx = mp.get_context("spawn")
+    proc = ctx.Process(
+        target=train_in_child, args=(argv, str(log), env, os.getcwd()), name=f"trial-{trial.name}"
+    )
+    proc.start()
+    return proc
+
+
 def run_trial(config: dict[str, Any]) -> None:
     """The Tune trainable. ``config``: ``trial`` (:meth:`Trial.as_dict`), ``sweep_dir``, ``runs_dir``, ``group``.
 
@@ -131,25 +176,21 @@ def run_trial(config: dict[str, Any]) -> None:
         return
     if state == "fresh" and run_dir.exists():  # a start that died before it saved its config
         shutil.rmtree(run_dir)
-    cmd = trial_command(trial, run_dir, config["group"], state)
+    argv = trial_command(trial, run_dir, config["group"], state)
     with log.open("a") as out:
-        out.write(f"# {time.strftime('%Y-%m-%dT%H:%M:%S')} {state}: {' '.join(cmd)}\n")
-        out.flush()
-        proc = subprocess.Popen(
-            cmd, stdout=out, stderr=subprocess.STDOUT, env=child_env(), preexec_fn=_die_with_parent
-        )
-        try:
-            while proc.poll() is None:
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    proc.wait(timeout=POLL_S)
-                report_new()
-        finally:
-            if proc.poll() is None:  # Tune stopped this trial: let the run checkpoint, then stop
-                proc.send_signal(signal.SIGTERM)
-                proc.wait()
+        out.write(f"# {time.strftime('%Y-%m-%dT%H:%M:%S')} {state}: hrlfd {' '.join(argv)}\n")
+    proc = start_child(trial, argv, log)
+    try:
+        while proc.is_alive():
+            proc.join(timeout=POLL_S)
+            report_new()
+    finally:
+        if proc.is_alive():  # Tune stopped this trial: let the run checkpoint, then stop
+            proc.terminate()
+            proc.join()
     report_new()
-    if proc.returncode != 0:
-        raise RuntimeError(f"hrlfd train exited with code {proc.returncode} (log: {log})")
+    if proc.exitcode != 0:
+        raise RuntimeError(f"hrlfd train exited with code {proc.exitcode} (log: {log})")
 
 
-__all__ = ["read_rows", "run_state", "run_trial", "trial_command"]
+__all__ = ["read_rows", "run_state", "run_trial", "start_child", "trial_command"]
