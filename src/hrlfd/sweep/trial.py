@@ -100,13 +100,15 @@ def _die_with_parent() -> None:
         ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
+#: One thread per run: the child's environment, and the fork server's (its torch reads them at import).
+ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
 def child_env() -> dict[str, str]:
     env = dict(os.environ)
     env.setdefault("WANDB_MODE", "offline")
     env.setdefault("WANDB_SILENT", "true")
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        env[var] = "1"
-    return env
+    return {**env, **ONE_THREAD}
 
 
 def train_in_child(argv: list[str], log: str, env: dict[str, str], cwd: str) -> None:
@@ -131,16 +133,14 @@ def start_child(trial: Trial, argv: list[str], log: Path) -> mp.process.BaseProc
     """``hrlfd argv`` in a process forked from this worker's fork server (started at the first call, importing
     torch, TensorDict, TorchRL and the trial's recipe module), or spawned where there is no fork server."""
     from hrlfd.registry import RECIPES
+    from hrlfd.run.workers import LIBRARIES
 
     env = child_env()
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # the server's torch reads them at import
-            os.environ[var] = "1"
+        os.environ.update(ONE_THREAD)
         entry = RECIPES.get(trial.recipe)
-        mp.set_forkserver_preload(
-            ["torch", "tensordict", "torchrl", "hrlfd.cli", *([entry.module] if entry else [])]
-        )
+        mp.set_forkserver_preload([*LIBRARIES, "hrlfd.cli", *([entry.module] if entry else [])])
     else:
         ctx = mp.get_context("spawn")
     proc = ctx.Process(
