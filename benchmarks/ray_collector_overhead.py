@@ -4,9 +4,10 @@ frames per second of the training loop.
 
 Each setting runs ``--reps`` times, alternately, as ``hrlfd train maze num_workers=N frames=F logger=none``; the
 wall time includes starting the workers (and Ray); frames/s is the run's own (``metrics.csv``: frames / wall_s at
-its last evaluation). "Steady" frames/s leaves out the spans that hold a collector's start (a run starts one for
-ψ's exploration phase and one for the main phase; a Ray collector's start creates its remote actors, which import
-torch and TorchRL): frames/s between evaluations within each phase. Run it on an otherwise idle machine. Figures: ``docs/results/micro_benchmarks.md``.
+its last evaluation). "Steady" frames/s leaves out the spans that hold a collector's start or the change of phase
+(a local run starts one collector for ψ's exploration phase and one for the main phase; a Ray run starts one, whose
+remote actors import torch and TorchRL, and carries them into the main phase): frames/s between evaluations within
+each phase. Run it on an otherwise idle machine. Figures: ``docs/results/micro_benchmarks.md``.
 
     python benchmarks/ray_collector_overhead.py [--frames 60000] [--workers 2] [--reps 2] [--adj-init-frames 50000]
 """

@@ -40,7 +40,10 @@ from hrlfd.numerics import check_loss, check_params
 from hrlfd.run.logging import Means, phase_times, progress_bar, system_row
 from hrlfd.run.state import checked_state, finish_run, load_run_state, recipe_modules, run_phase, run_state
 from hrlfd.training import (
+    carry_into_phase,
+    close_collector,
     controller_a2c_step,
+    is_ray_collector,
     make_collector,
     manager_td3_step,
     resumed_collector,
@@ -172,6 +175,7 @@ class HRLDiscreteRecipe:
         cfg, agent = self.cfg, self.agent
         self.bar = progress_bar(cfg, self.frames)
         saved, self.saved_collector = self.saved_collector, None
+        carried = None  # a RayCollector's remote actors, from ψ's exploration phase into the main phase
         try:
             if self.checkpointer.last_frames is None:
                 self.save_checkpoint()  # frame 0: a resume target and a last good state from the start
@@ -182,7 +186,9 @@ class HRLDiscreteRecipe:
                         agent.gate.set_mode("uniform")
                     collector = self._collector(True, pre_frames, cfg.seed + 200, saved)
                     saved = None
-                    run_phase(self, collector, self._pretrain_batch, sync_weights=False)
+                    keep = is_ray_collector(collector) and cfg.frames > pre_frames
+                    run_phase(self, collector, self._pretrain_batch, sync_weights=False, keep_open=keep)
+                    carried = collector if keep else None
                     self._train_adjacency(cfg.adj_init_epochs)
                 if self.replay is not None:
                     self._imitate()
@@ -191,10 +197,23 @@ class HRLDiscreteRecipe:
                 self._boundary(None)  # between the phases nothing is in flight
             if self.phase == "main":
                 if cfg.frames - self.phase_start > 0:
-                    collector = self._collector(False, cfg.frames - self.phase_start, cfg.seed, saved)
+                    if carried is not None:
+                        collector, carried = carried, None
+                        carry_into_phase(
+                            collector,
+                            frames=cfg.frames - self.phase_start,
+                            seed=cfg.seed,
+                            env_call="base_env.set_exploration",
+                            on=False,
+                        )
+                        collector.update_policy_weights_()
+                    else:
+                        collector = self._collector(False, cfg.frames - self.phase_start, cfg.seed, saved)
                     run_phase(self, collector, self._main_batch)
                 finish_run(self)
         finally:
+            if carried is not None:
+                close_collector(carried)
             _close(self.bar)
 
     def cleanup(self) -> None:

@@ -1,6 +1,7 @@
 """Weight sync to the Maze's collector workers: the manager, ψ (inside the exploration filter), the manager's
-exploration mode and the controller all reach every worker process; and how the workers start (a fork server
-that has imported the run, or spawned) does not change what they collect."""
+exploration mode and the controller all reach every worker process; Ray's remote collectors carry from ψ's
+exploration phase into the main phase; a phase kept open stops before its collector's iterator shuts it down; and
+how the workers start (a fork server that has imported the run, or spawned) does not change what they collect."""
 
 import functools
 import sys
@@ -11,7 +12,9 @@ from torch import nn
 
 import hrlfd.recipes.hrl_discrete as maze
 from hrlfd.config import parse_config
-from hrlfd.training import close_collector, make_collector
+from hrlfd.envs.maze import MAZE_START
+from hrlfd.run.state import run_phase
+from hrlfd.training import carry_into_phase, close_collector, make_collector
 
 
 def _last_linear(net: nn.Module) -> nn.Linear:
@@ -20,14 +23,15 @@ def _last_linear(net: nn.Module) -> nn.Linear:
 
 @pytest.mark.parametrize("backend", ["local", "ray"])
 def test_every_worker_runs_the_trainers_weights_and_mode(backend):
-    """Local worker processes (MultiSyncCollector) and Ray's remote collectors (RayCollector) alike."""
+    """Local worker processes (MultiSyncCollector) and Ray's remote collectors (RayCollector) alike; the envs run
+    ψ's exploration phase (random starts). The Ray collector then carries its actors into the main phase."""
     cfg = parse_config(
         maze.Config,
         ["algo=hrac", "demo=null", "num_workers=2", "ctrl_layout=batch", "rollout_len=10", "hidden=16"],
     )
     agent = maze.make_agent(cfg, torch.device("cpu"))
     agent.gate.set_mode("uniform")
-    env_fn = functools.partial(maze.make_env, cfg, cfg.num_envs, cfg.seed)
+    env_fn = functools.partial(maze.make_env, cfg, cfg.num_envs, cfg.seed, pretrain=True)
     collector = make_collector(
         env_fn,
         agent.policy,
@@ -41,6 +45,8 @@ def test_every_worker_runs_the_trainers_weights_and_mode(backend):
         it = iter(collector)
         first = next(it)
         assert first.shape == (2, cfg.num_envs, 10)
+        start = torch.tensor(MAZE_START, dtype=torch.float32)
+        assert not (first["observation"][:, :, 0] == start).all(-1).all()  # random starts
         with torch.no_grad():
             # the manager proposes σ(1)·(13, 17) everywhere; ψ puts every candidate far from φ(s), so the noisy
             # mode's filter rejects all 20 and falls back to that noise-free proposal; the controller picks 2
@@ -60,6 +66,18 @@ def test_every_worker_runs_the_trainers_weights_and_mode(backend):
         expected = torch.sigmoid(torch.tensor(1.0)) * torch.tensor([13.0, 17.0])
         torch.testing.assert_close(batch["subgoal"][replan], expected.expand(int(replan.sum()), 2))
         assert (batch["action"] == 2).all()
+        if backend == "ray":
+            ids_before = batch["collector", "traj_ids"].flatten(1).amax(1)
+            carry_into_phase(
+                collector, frames=first.numel(), seed=cfg.seed, env_call="base_env.set_exploration", on=False
+            )
+            collector.update_policy_weights_()
+            # its iterator ends at the new total (list() would ask the RayCollector for a len it lacks)
+            main = [b for b in collector]
+            assert len(main) == 1 and main[0].shape == (2, cfg.num_envs, 10)
+            assert (main[0]["observation"][:, :, 0] == start).all()  # the task's start: the envs switched
+            assert (main[0]["collector", "traj_ids"][:, :, 0] > ids_before[:, None]).all()  # fresh episodes
+            assert (main[0]["action"] == 2).all()  # the same actors, the weights they were sent
     finally:
         close_collector(collector)
         schemes = getattr(collector, "_weight_sync_schemes", None) or {}
@@ -68,6 +86,36 @@ def test_every_worker_runs_the_trainers_weights_and_mode(backend):
             import ray
 
             ray.shutdown()
+
+
+class _RayLikeCollector:
+    """Counts frames as ``RayCollector`` does, and shuts itself down when its iterator passes the last batch."""
+
+    def __init__(self, total: int, per_batch: int) -> None:
+        self.total_frames, self.per_batch, self.collected_frames, self.shut = total, per_batch, 0, False
+
+    def __iter__(self):
+        while self.collected_frames < self.total_frames:
+            self.collected_frames += self.per_batch
+            yield torch.zeros(self.per_batch)
+        self.shut = True
+
+    def shutdown(self) -> None:
+        self.shut = True
+
+    def update_policy_weights_(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize("keep_open", [True, False])
+def test_a_phase_kept_open_ends_at_its_last_batch(keep_open):
+    boundaries = []
+    recipe = type("R", (), {"_boundary": lambda self, c: boundaries.append(c.collected_frames)})()
+    collector = _RayLikeCollector(total=250, per_batch=100)
+    batches = []
+    run_phase(recipe, collector, batches.append, keep_open=keep_open)
+    assert len(batches) == 3 and boundaries == [100, 200, 300]
+    assert collector.shut is not keep_open
 
 
 def _two_batches(cfg, start: str, monkeypatch) -> list:

@@ -72,7 +72,8 @@ def make_collector(
 
     ``backend="ray"``: TorchRL's ``RayCollector`` with ``num_workers`` remote ``Collector`` actors (one CPU each,
     on the cluster at ``ray_address``, or on a local Ray it starts), synchronous, batches stacked the same way;
-    its weights travel by TorchRL's ``RayWeightSyncScheme``."""
+    its weights travel by TorchRL's ``RayWeightSyncScheme``; :func:`carry_into_phase` takes it into a run's next
+    phase."""
     from torchrl.collectors import Collector, MultiSyncCollector
 
     if backend == "ray":
@@ -120,6 +121,33 @@ def make_collector(
         auto_register_policy_transforms=False,
         **device_kwargs,
     )
+
+
+def is_ray_collector(collector) -> bool:
+    """Whether ``collector`` is TorchRL's ``RayCollector`` (without importing Ray when it is not)."""
+    import sys
+
+    ray_module = sys.modules.get("torchrl.collectors.distributed.ray")
+    return ray_module is not None and isinstance(collector, ray_module.RayCollector)
+
+
+def carry_into_phase(collector, *, frames: int, seed: int, env_call: str, **kwargs):
+    """A ``RayCollector``'s remote actors carried into the run's next phase, in place of a new collector.
+
+    Starting a ``RayCollector`` creates remote actors that import torch, TorchRL and the recipe, then join
+    TorchRL's weight-sync process group (seconds per start: ``docs/results/micro_benchmarks.md``). Here each remote
+    collector's env calls its method ``env_call`` with ``kwargs`` (the phase's switch), the envs are reseeded with
+    ``seed`` as a new collector's ``set_seed`` would, and reset (fresh episodes and trajectory ids); the collector
+    then allows ``frames`` more frames. The caller sends the policy's weights before the first batch.
+    """
+    if not is_ray_collector(collector):
+        raise TypeError(f"only a RayCollector is carried into a phase, got {type(collector).__name__}")
+    n = collector.num_collectors
+    collector.map_fn(f"env.{env_call}", list_of_kwargs=[kwargs] * n)
+    collector.set_seed(seed)
+    collector.map_fn("reset")
+    collector.total_frames = collector.collected_frames + frames
+    return collector
 
 
 def close_collector(collector) -> None:

@@ -141,6 +141,11 @@ class MazeEnv(EnvBase):
             shape=bs,
         )
 
+    def set_exploration(self, on: bool) -> None:
+        """Switch ``pure_exploration`` and ``random_start`` together (ψ's exploration phase, or the task); the
+        next reset starts the episodes accordingly."""
+        self.pure_exploration = self.random_start = on
+
     # ------------------------------------------------------------------ TorchRL hooks
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         bs = self.batch_size

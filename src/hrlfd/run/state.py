@@ -74,9 +74,15 @@ def load_run_state(recipe: Any, state: dict[str, Any]) -> None:
     recipe.saved_collector, recipe.t0 = state["collector"], time.perf_counter()
 
 
-def run_phase(recipe: Any, collector, on_batch, *, sync_weights: bool = True) -> None:
+def run_phase(
+    recipe: Any, collector, on_batch, *, sync_weights: bool = True, keep_open: bool = False
+) -> None:
     """A phase of the loop: every batch of ``collector`` (timed) through ``on_batch``, then the batch boundary
-    (checkpoint, signal stop) and, with ``sync_weights``, the policy's weights to the collector's workers."""
+    (checkpoint, signal stop) and, with ``sync_weights``, the policy's weights to the collector's workers.
+
+    ``keep_open`` (a ``RayCollector``, for :func:`hrlfd.training.carry_into_phase`): the phase ends after the batch
+    that reaches the collector's ``total_frames``, before its iterator shuts the remote actors down; otherwise the
+    collector is closed at the end."""
     from hrlfd.run.logging import timed_batches
     from hrlfd.training import close_collector
 
@@ -85,6 +91,8 @@ def run_phase(recipe: Any, collector, on_batch, *, sync_weights: bool = True) ->
         recipe._boundary(collector)
         if sync_weights:
             collector.update_policy_weights_()
+        if keep_open and collector.collected_frames >= collector.total_frames:
+            return
     close_collector(collector)
 
 
