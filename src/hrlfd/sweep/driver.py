@@ -110,6 +110,7 @@ def run_sweep(
         if address is None:
             kwargs["num_cpus"] = num_cpus
         ray.init(address=address, **kwargs)
+    pool = concurrent.futures.ThreadPoolExecutor(1)
     try:
         trainable = tune.with_resources(run_trial, {"cpu": 1})
         path = sweep_dir / TUNE_NAME
@@ -141,16 +142,13 @@ def run_sweep(
             )
         grid = tuner.fit()
         statuses = {r.config["trial"]["name"]: "ERROR" if r.error else "TERMINATED" for r in grid}
-    except BaseException:
+        closing = pool.submit(then) if then is not None else None  # beside Ray's shutdown below
+    finally:
         if started:
             ray.shutdown()
-        raise
-    with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        closing = pool.submit(then) if then is not None else None
-        if started:
-            ray.shutdown()
-        if closing is not None:
-            closing.result()
+        pool.shutdown(wait=False)
+    if closing is not None:
+        closing.result()
     return statuses
 
 
