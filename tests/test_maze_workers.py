@@ -88,6 +88,28 @@ def test_every_worker_runs_the_trainers_weights_and_mode(backend):
             ray.shutdown()
 
 
+def test_a_ray_run_starts_one_collector_and_carries_it_into_the_main_phase(tmp_path, monkeypatch):
+    """``collector=ray``: ψ's exploration phase builds the run's only collector; the main phase continues it."""
+    import csv
+
+    from conftest import TINY_MAZE
+
+    from hrlfd.cli import main as cli
+
+    built, carried = [], []
+    make, carry = maze.make_collector, maze.carry_into_phase
+    monkeypatch.setattr(
+        maze, "make_collector", lambda *a, **k: built.append(k["total_frames"]) or make(*a, **k)
+    )
+    monkeypatch.setattr(maze, "carry_into_phase", lambda c, **k: carried.append(k["frames"]) or carry(c, **k))
+    run_dir = tmp_path / "run"
+    argv = [*TINY_MAZE, "frames=1600", "num_workers=2", "collector=ray", "logger=csv", f"run_dir={run_dir}"]
+    assert cli(["train", "maze", *argv]) == 0
+    assert built == [800] and carried == [800]  # 5 batches of 2 workers × 80 frames in each phase
+    with (run_dir / "metrics.csv").open(newline="") as f:
+        assert [int(r["frames"]) for r in csv.DictReader(f)][-1] == 1600
+
+
 class _RayLikeCollector:
     """Counts frames as ``RayCollector`` does, and shuts itself down when its iterator passes the last batch."""
 
