@@ -170,6 +170,14 @@ def collector_exact(collector) -> bool:
     return hasattr(collector, "_carrier") and hasattr(_base_env(collector.env), "runtime_state")
 
 
+def is_ray_collector(collector) -> bool:
+    """Whether ``collector`` is TorchRL's ``RayCollector`` (without importing Ray when it is not)."""
+    import sys
+
+    ray_module = sys.modules.get("torchrl.collectors.distributed.ray")
+    return ray_module is not None and isinstance(collector, ray_module.RayCollector)
+
+
 def collector_state(collector) -> dict[str, Any]:
     """``Collector.state_dict()`` (frames, iteration, trajectory-id pool) without the policy weights (saved
     with the agent), plus the carrier and the env runtime state when the collector runs in this process.
@@ -178,9 +186,7 @@ def collector_state(collector) -> dict[str, Any]:
     in-flight episodes restart on resume.
     """
     if not collector_exact(collector):
-        from torchrl.collectors.distributed import RayCollector
-
-        if isinstance(collector, RayCollector):  # its state is one per remote collector; it counts the frames
+        if is_ray_collector(collector):  # its state is one per remote collector; it counts the frames
             return {"exact": False, "frames": int(collector.collected_frames)}
         return {"exact": False, "frames": int(collector.state_dict().get("frames", 0))}
     sd = collector.state_dict()

@@ -9,7 +9,7 @@ from collections.abc import Callable
 import torch
 from torchrl.envs import EnvBase
 
-from hrlfd.checkpoint import load_collector_state, set_rng_state
+from hrlfd.checkpoint import is_ray_collector, load_collector_state, set_rng_state
 from hrlfd.data.adjacency import AdjacencyGraph
 from hrlfd.numerics import check_grads, check_loss
 
@@ -121,14 +121,6 @@ def make_collector(
         auto_register_policy_transforms=False,
         **device_kwargs,
     )
-
-
-def is_ray_collector(collector) -> bool:
-    """Whether ``collector`` is TorchRL's ``RayCollector`` (without importing Ray when it is not)."""
-    import sys
-
-    ray_module = sys.modules.get("torchrl.collectors.distributed.ray")
-    return ray_module is not None and isinstance(collector, ray_module.RayCollector)
 
 
 def carry_into_phase(collector, *, frames: int, seed: int, env_call: str, **kwargs):
