@@ -197,3 +197,24 @@ def test_the_fork_server_preloads_the_run_and_keeps_a_callers_fork():
         assert start_workers_from_forkserver() == "fork" == mp.get_start_method()
     finally:
         mp.set_start_method(before, force=True)
+
+
+def test_a_fork_server_context_preloads_its_modules_and_spawns_without_a_fork_server(monkeypatch):
+    """The sweep's trials start from :func:`fork_server_context`: a fork server importing the given modules, or
+    ``spawn`` on a platform without one."""
+    import multiprocessing as mp
+    from multiprocessing import forkserver
+
+    from hrlfd.run import workers
+
+    before = list(getattr(forkserver._forkserver, "_preload_modules", []))
+    method = mp.get_start_method(allow_none=True)
+    try:
+        ctx = workers.fork_server_context(["torch", "hrlfd.cli"])
+        assert ctx.get_start_method() == "forkserver"
+        assert forkserver._forkserver._preload_modules == ["torch", "hrlfd.cli"]
+        monkeypatch.setattr(workers, "has_fork_server", lambda: False)
+        assert workers.fork_server_context(["torch"]).get_start_method() == "spawn"
+        assert mp.get_start_method(allow_none=True) == method  # a context: the global start method is kept
+    finally:
+        mp.set_forkserver_preload(before)

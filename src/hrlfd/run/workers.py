@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import sys
+from collections.abc import Sequence
+from multiprocessing.context import BaseContext
 
 LIBRARIES = ("torch", "tensordict", "torchrl")
 
@@ -23,17 +25,30 @@ def preload_modules() -> list[str]:
     return top + sorted(m for m in sys.modules if m == "hrlfd" or m.startswith("hrlfd."))
 
 
+def has_fork_server() -> bool:
+    return "forkserver" in mp.get_all_start_methods()
+
+
+def fork_server_context(modules: Sequence[str]) -> BaseContext:
+    """A context whose processes fork from this process's fork server, which imports ``modules`` before its first
+    fork (``spawn`` where the platform has no fork server). A server already running keeps its preloads."""
+    if not has_fork_server():
+        return mp.get_context("spawn")
+    mp.set_forkserver_preload(list(modules))
+    return mp.get_context("forkserver")
+
+
 def start_workers_from_forkserver() -> str:
     """Make ``forkserver`` the start method of the worker processes TorchRL's collectors start next, preloading
     :func:`preload_modules`; returns the method in force. Kept as it is where the platform has no fork server
     or a start method other than ``spawn`` (TorchRL's default) or ``forkserver`` was chosen by the caller.
     A fork server already running keeps its preloads; a module it lacks is imported by the worker itself."""
     current = mp.get_start_method(allow_none=True)
-    if current not in (None, "spawn", "forkserver") or "forkserver" not in mp.get_all_start_methods():
+    if current not in (None, "spawn", "forkserver") or not has_fork_server():
         return current or mp.get_start_method()
     mp.set_start_method("forkserver", force=True)
-    mp.set_forkserver_preload(preload_modules())
+    fork_server_context(preload_modules())
     return "forkserver"
 
 
-__all__ = ["preload_modules", "start_workers_from_forkserver"]
+__all__ = ["fork_server_context", "has_fork_server", "preload_modules", "start_workers_from_forkserver"]

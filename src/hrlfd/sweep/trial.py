@@ -133,16 +133,12 @@ def start_child(trial: Trial, argv: list[str], log: Path) -> mp.process.BaseProc
     """``hrlfd argv`` in a process forked from this worker's fork server (started at the first call, importing
     torch, TensorDict, TorchRL and the trial's recipe module), or spawned where there is no fork server."""
     from hrlfd.registry import RECIPES
-    from hrlfd.run.workers import LIBRARIES
+    from hrlfd.run.workers import LIBRARIES, fork_server_context
 
     env = child_env()
-    if "forkserver" in mp.get_all_start_methods():
-        ctx = mp.get_context("forkserver")
-        os.environ.update(ONE_THREAD)
-        entry = RECIPES.get(trial.recipe)
-        mp.set_forkserver_preload([*LIBRARIES, "hrlfd.cli", *([entry.module] if entry else [])])
-    else:
-        ctx = mp.get_context("spawn")
+    os.environ.update(ONE_THREAD)  # read by the fork server's torch when it starts
+    entry = RECIPES.get(trial.recipe)
+    ctx = fork_server_context([*LIBRARIES, "hrlfd.cli", *([entry.module] if entry else [])])
     proc = ctx.Process(
         target=train_in_child, args=(argv, str(log), env, os.getcwd()), name=f"trial-{trial.name}"
     )
