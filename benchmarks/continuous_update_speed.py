@@ -8,11 +8,13 @@ applies the allocator settings ``hrlfd train`` applies where the install has the
 ``--frames`` frames that the untrained policy collects in the recipe's env, then times ``--iters`` controller steps (``hrlfd.training.controller_td3_step``) and manager
 steps (``manager_update``, correction included: it is the manager buffer's sample-time transform). Each figure is
 the median over ``--rounds`` rounds, and the order of the installs alternates every round (A B, B A, …) so that a
-change in the machine's load falls on both alike. One torch thread. Prints each round, the medians and every
-install's time ÷ the first one's; writes ``--json``. It asserts nothing. Figures:
-``docs/results/micro_benchmarks.md``.
+change in the machine's load falls on both alike. One torch thread. ``NAME=PYTHON,compile`` runs that install
+with both levels' ``value_loss`` and ``actor_loss`` under ``torch.compile`` (inductor; compiled in the warm-up
+steps, whose time the round also prints). Prints each round, the medians and every install's time ÷ the first
+one's; writes ``--json``. It asserts nothing. Figures: ``docs/results/micro_benchmarks.md``.
 
     python benchmarks/continuous_update_speed.py --run new=.venv/bin/python --run old=../old/.venv/bin/python
+    python benchmarks/continuous_update_speed.py --run eager=.venv/bin/python --run compiled=.venv/bin/python,compile
 """
 
 from __future__ import annotations
@@ -27,7 +29,9 @@ import time
 from pathlib import Path
 
 
-def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -> dict[str, float]:
+def measure(
+    demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs", compile_losses: bool = False
+) -> dict[str, float]:
     import torch
 
     import hrlfd.agents.continuous as family
@@ -63,10 +67,17 @@ def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -
                 rbs["hl_buffer"].extend(hl)
             collected += flat.numel()
     env.close()
+    if compile_losses:
+        for loss in (losses.controller, losses.manager):
+            loss.value_loss = torch.compile(loss.value_loss)
+            loss.actor_loss = torch.compile(loss.actor_loss)
+    warmup = []
 
     def time_steps(step) -> float:
+        t0 = time.perf_counter()
         for _ in range(3):
             step()
+        warmup.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         for _ in range(iters):
             step()
@@ -82,15 +93,19 @@ def measure(demo: str, frames: int, iters: int, seed: int, algo: str = "rbrs") -
         "controller_ms": time_steps(controller),
         "manager_ms": time_steps(manager),
         "allocator_applied": applied,
+        "warmup_s": round(sum(warmup), 2),
         "ll_rows": len(rbs["ll_buffer"]),
         "hl_rows": len(rbs["hl_buffer"]),
     }
 
 
 def child(python: str, demo: str, frames: int, iters: int, seed: int, algo: str) -> dict[str, float]:
+    python, _, option = python.partition(",")
     code = f"import json, sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
     code += "from continuous_update_speed import measure; "
-    code += f"print(json.dumps(measure({demo!r}, {frames}, {iters}, {seed}, {algo!r})))"
+    code += (
+        f"print(json.dumps(measure({demo!r}, {frames}, {iters}, {seed}, {algo!r}, {option == 'compile'})))"
+    )
     out = subprocess.run([python, "-c", code], check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -109,7 +124,16 @@ def main(argv: list[str] | None = None) -> None:
     names = list(runs)
     got: dict[str, list[dict]] = {n: [] for n in names}
     demo = tempfile.mkdtemp() + "/ant_maze_q3.pt"  # one demo for every install, made by the first
-    make = [runs[names[0]], "-m", "hrlfd.cli", "demo", "make", "ant_maze", "quality=3", f"out={demo}"]
+    make = [
+        runs[names[0]].partition(",")[0],
+        "-m",
+        "hrlfd.cli",
+        "demo",
+        "make",
+        "ant_maze",
+        "quality=3",
+        f"out={demo}",
+    ]
     subprocess.run(make, check=True, capture_output=True)
     for i in range(args.rounds):
         for name in names if i % 2 == 0 else names[::-1]:
@@ -117,7 +141,7 @@ def main(argv: list[str] | None = None) -> None:
             got[name].append(res)
             print(
                 f"round {i} {name:>8}: controller {res['controller_ms']:7.2f} ms   manager {res['manager_ms']:7.2f} ms"
-                f"   (allocator settings applied: {res['allocator_applied']})",
+                f"   (allocator settings applied: {res['allocator_applied']}; warm-up {res['warmup_s']} s)",
                 flush=True,
             )
     summary = {}
