@@ -314,7 +314,25 @@ def test_video_without_an_offscreen_backend_is_one_line():
     assert len(lines) == 1, lines
     last = lines[0]
     assert last.startswith("hrlfd: error: video=true needs offscreen rendering") and "MUJOCO_GL=egl" in last
+    assert "glfw needs a display: neither DISPLAY nor WAYLAND_DISPLAY is set" in last  # answered before torch
     assert not Path("never").exists()
+
+
+def test_a_backend_that_cannot_render_is_one_line(monkeypatch):
+    """Whatever the offscreen backend raises (here EGL without a device) becomes the error's one line."""
+    import mujoco
+
+    from hrlfd.errors import HrlfdError
+    from hrlfd.rendering import check_rendering
+
+    def no_device(*args, **kwargs):
+        raise RuntimeError("EGL: no EGL device found\nsecond line")
+
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    monkeypatch.setattr(mujoco, "Renderer", no_device)
+    message = r"failed with MUJOCO_GL=egl \(EGL: no EGL device found\); set MUJOCO_GL=egl$"
+    with pytest.raises(HrlfdError, match=message):
+        check_rendering()
 
 
 def test_standard_protocol_trains_psi_early_and_reaches_every_variation():
