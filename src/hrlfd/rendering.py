@@ -17,8 +17,9 @@ def check_rendering() -> None:
     torch's compiler stack (``torch._dynamo``, which tensordict imports) is loaded first: imported after an EGL
     context exists (Mesa's llvmpipe), it crashes the process (SIGSEGV), and a video run imports it anyway.
     """
-    backend = os.environ.get("MUJOCO_GL", "") or "default (glfw)"
-    if backend in ("glfw", "default (glfw)") and not _has_display():
+    chosen = os.environ.get("MUJOCO_GL", "")
+    backend = chosen or "default (glfw)"
+    if chosen in ("", "glfw") and not _has_display():
         raise _no_offscreen(backend, "glfw needs a display: neither DISPLAY nor WAYLAND_DISPLAY is set")
     import tensordict  # noqa: F401
 

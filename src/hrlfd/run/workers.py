@@ -26,6 +26,7 @@ def preload_modules() -> list[str]:
 
 
 def has_fork_server() -> bool:
+    """Whether this platform's :mod:`multiprocessing` has a fork server (Linux and macOS; not Windows)."""
     return "forkserver" in mp.get_all_start_methods()
 
 
@@ -47,7 +48,7 @@ def start_workers_from_forkserver() -> str:
     if current not in (None, "spawn", "forkserver") or not has_fork_server():
         return current or mp.get_start_method()
     mp.set_start_method("forkserver", force=True)
-    fork_server_context(preload_modules())
+    mp.set_forkserver_preload(preload_modules())
     return "forkserver"
 
 
