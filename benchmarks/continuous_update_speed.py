@@ -99,13 +99,12 @@ def measure(
     }
 
 
-def child(python: str, demo: str, frames: int, iters: int, seed: int, algo: str) -> dict[str, float]:
-    python, _, option = python.partition(",")
+def child(
+    python: str, compile_losses: bool, demo: str, frames: int, iters: int, seed: int, algo: str
+) -> dict[str, float]:
     code = f"import json, sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
     code += "from continuous_update_speed import measure; "
-    code += (
-        f"print(json.dumps(measure({demo!r}, {frames}, {iters}, {seed}, {algo!r}, {option == 'compile'})))"
-    )
+    code += f"print(json.dumps(measure({demo!r}, {frames}, {iters}, {seed}, {algo!r}, {compile_losses})))"
     out = subprocess.run([python, "-c", code], check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -120,24 +119,19 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--algo", default="rbrs", help="the variant (rbrs: both of the paper's terms on)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
-    runs = dict(r.split("=", 1) for r in args.run)
+    runs = {}  # NAME → (python, compile the losses)
+    for spec in args.run:
+        name, _, value = spec.partition("=")
+        python, _, option = value.partition(",")
+        runs[name] = (python, option == "compile")
     names = list(runs)
     got: dict[str, list[dict]] = {n: [] for n in names}
     demo = tempfile.mkdtemp() + "/ant_maze_q3.pt"  # one demo for every install, made by the first
-    make = [
-        runs[names[0]].partition(",")[0],
-        "-m",
-        "hrlfd.cli",
-        "demo",
-        "make",
-        "ant_maze",
-        "quality=3",
-        f"out={demo}",
-    ]
+    make = [runs[names[0]][0], "-m", "hrlfd.cli", "demo", "make", "ant_maze", "quality=3", f"out={demo}"]
     subprocess.run(make, check=True, capture_output=True)
     for i in range(args.rounds):
         for name in names if i % 2 == 0 else names[::-1]:
-            res = child(runs[name], demo, args.frames, args.iters, args.seed, args.algo)
+            res = child(*runs[name], demo, args.frames, args.iters, args.seed, args.algo)
             got[name].append(res)
             print(
                 f"round {i} {name:>8}: controller {res['controller_ms']:7.2f} ms   manager {res['manager_ms']:7.2f} ms"

@@ -16,8 +16,9 @@ import argparse
 import math
 from pathlib import Path
 
+import numpy as np
+
 from hrlfd.plots.curves import plot_curve_groups
-from hrlfd.plots.rundir import read_metrics_csv
 from hrlfd.sweep.stats import final_value, frames_to_target, median_inf
 from hrlfd.sweep.trial import read_rows
 
@@ -35,9 +36,9 @@ def pairs(items: list[str], flag: str) -> dict[int, Path]:
         seed, sep, path = item.partition("=")
         if not sep or not seed.isdigit():
             raise SystemExit(f"hrac_side_by_side: {flag} takes SEED=PATH, got {item!r}")
-        out[int(seed)] = csv_of(path)
-        if not out[int(seed)].is_file():
-            raise SystemExit(f"hrac_side_by_side: {out[int(seed)]} does not exist")
+        csv_path = out[int(seed)] = csv_of(path)
+        if not csv_path.is_file():
+            raise SystemExit(f"hrac_side_by_side: {csv_path} does not exist")
     return out
 
 
@@ -55,6 +56,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"| seed | {' | '.join(f'{n}: frames to {TARGET}, last frame, final' for n in sides)} |")
     print(f"|---|{'---|' * len(sides)}")
     hits: dict[str, list[float]] = {n: [] for n in sides}
+    curves: dict[str, dict[int, tuple[np.ndarray, np.ndarray]]] = {n: {} for n in sides}  # from the same rows
     for seed in sorted(set().union(*sides.values())):
         cells = []
         for name, runs in sides.items():
@@ -65,6 +67,10 @@ def main(argv: list[str] | None = None) -> None:
             if not rows:
                 cells.append("no evaluation yet")
                 continue
+            curves[name][seed] = (
+                np.array([r["frames"] for r in rows]),
+                np.array([r["eval_reward"] for r in rows]),
+            )
             hit = frames_to_target(rows, "eval_reward", TARGET)
             hits[name].append(hit)
             last = max(r["frames"] for r in rows)
@@ -72,11 +78,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"| {seed} | {' | '.join(cells)} |")
     print(f"| median | {' | '.join(fmt(median_inf(h)) + f' ({len(h)} seeds)' for h in hits.values())} |")
     if a.figure is not None:
-        groups = {}
-        for name, runs in sides.items():
-            for seed, path in sorted(runs.items()):
-                m = read_metrics_csv(path)
-                groups[f"{name}, seed {seed}"] = [(m["frames"], m["eval_reward"])]
+        groups = {f"{n}, seed {s}": [c] for n, by_seed in curves.items() for s, c in by_seed.items()}
         out = plot_curve_groups(
             groups, a.figure, threshold=TARGET, title="Maze: our hrac and HRAC's published code"
         )

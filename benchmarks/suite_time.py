@@ -75,22 +75,20 @@ def main() -> None:
     p.add_argument("--json", type=Path, default=None)
     a = p.parse_args()
     checkouts = [(n, Path(d).resolve()) for n, _, d in (c.partition("=") for c in a.checkout)]
-    for name, root in checkouts:
-        if not (root / ".venv" / "bin" / "python").exists():
-            p.error(f"--checkout {name}: {root}/.venv/bin/python does not exist")
+    checkouts = [(n, root, root / ".venv" / "bin" / "python") for n, root in checkouts]
+    for name, _, python in checkouts:
+        if not python.exists():
+            p.error(f"--checkout {name}: {python} does not exist")
     if not checkouts:
-        checkouts = [("this", ROOT)]
+        checkouts = [("this", ROOT, Path(sys.executable))]
     results = []
     for pid in a.pause:
         os.kill(pid, signal.SIGSTOP)
     time.sleep(a.settle)
     try:
         for i in range(a.rounds):
-            for name, root in checkouts if i % 2 == 0 else checkouts[::-1]:
-                python = (
-                    sys.executable if root == ROOT and len(checkouts) == 1 else str(root / ".venv/bin/python")
-                )
-                r = {"checkout": name, **one_round(shlex.split(a.args), a.durations, root, python)}
+            for name, root, python in checkouts if i % 2 == 0 else checkouts[::-1]:
+                r = {"checkout": name, **one_round(shlex.split(a.args), a.durations, root, str(python))}
                 results.append(r)
                 print(
                     f"round {i} {name}: wall {r['wall_s']} s, cpu {r['cpu_s']} s, load before {r['load_before']}, "
@@ -104,7 +102,7 @@ def main() -> None:
             os.kill(pid, signal.SIGCONT)
     if len(checkouts) > 1:
         medians = {
-            n: statistics.median(r["wall_s"] for r in results if r["checkout"] == n) for n, _ in checkouts
+            n: statistics.median(r["wall_s"] for r in results if r["checkout"] == n) for n, _, _ in checkouts
         }
         first = medians[checkouts[0][0]]
         for name, m in medians.items():
