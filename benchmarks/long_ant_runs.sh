@@ -8,7 +8,8 @@
 #   nohup bash benchmarks/long_ant_runs.sh ../longruns >> ../longruns/long_ant_runs.log 2>&1 &
 #
 # Run it again in every session on the same machine: finished runs are skipped, unfinished ones resume from their
-# last checkpoint. CORE picks the CPU core (default 1); RUNS_DIR the folder of the run directories, relative to the
+# last checkpoint. A run whose rows are published (docs/results/ant/<name>-1M.csv in the worktree) is skipped too,
+# so a new machine restarts only the runs that never finished. CORE picks the CPU core (default 1); RUNS_DIR the folder of the run directories, relative to the
 # worktree (default runs/). Where a work tree is re-laid from its tracked and non-ignored files only, name a folder
 # that .gitignore does not match (e.g. RUNS_DIR=ant_runs), or the checkpoints do not carry over.
 set -uo pipefail
@@ -30,6 +31,10 @@ for entry in "${runs[@]}"; do
   name=${entry%%|*}
   args=${entry#*|}
   dir=$runs_dir/$name
+  if [ -f "docs/results/ant/$name-1M.csv" ]; then
+    echo "$(date -Is) skip $name: published as docs/results/ant/$name-1M.csv"
+    continue
+  fi
   if [ -f "$dir/config.yaml" ]; then
     echo "$(date -Is) resume $dir"
     "${hrlfd[@]}" train --resume "$dir"

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# The held-out Maze comparison as a queue on one core: each (configuration, seed) of
+# benchmarks/configs/maze_heldout.yaml is one `maze_compare.py` trial of 500k frames, seed by seed, so that every
+# method has as many seeds as the others whenever the queue stops. Run it from a git worktree pinned at one commit,
+# with its own virtual environment (as benchmarks/long_ant_runs.sh says), and again in every session:
+#
+#   nohup bash benchmarks/heldout_queue.sh ../longruns heldout_runs >> ../longruns/heldout_queue.log 2>&1 &
+#
+# A finished trial is not rerun and an unfinished one resumes from its checkpoint (maze_compare's --out is shared);
+# a trial whose rows are published (docs/results/maze_heldout/<config>-s<seed>.csv in the worktree) is skipped,
+# so a new machine runs only what was never finished. CORE picks the core (default 0); SEEDS and CONFIGS the
+# order (defaults below); OUT (the second argument) is relative to the worktree, a folder .gitignore does not match.
+set -uo pipefail
+wt=$(cd "${1:?usage: heldout_queue.sh WORKTREE OUT}" && pwd)
+out=${2:?usage: heldout_queue.sh WORKTREE OUT}
+core=${CORE:-0}
+seeds=${SEEDS:-"5 6 7 8 9 10 11 12 13 14"}
+configs=${CONFIGS:-"lfd_hrl forger uof a2 hrl_rs hrl0 rbrs_best_q3 rbrs_best_q5 rbrs_prev"}
+cd "$wt"
+export WANDB_MODE=offline WANDB_SILENT=true OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+echo "$(date -Is) held-out queue from $(git rev-parse HEAD) on core $core"
+for seed in $seeds; do
+  for config in $configs; do
+    if [ -f "docs/results/maze_heldout/$config-s$seed.csv" ]; then
+      continue
+    fi
+    echo "$(date -Is) $config seed $seed"
+    taskset -c "$core" "$wt/.venv/bin/python" benchmarks/maze_compare.py \
+      --configs benchmarks/configs/maze_heldout.yaml --only "$config" --seeds "$seed" \
+      --frames 500000 --jobs 1 --out "$out" > /dev/null
+    rc=$?
+    if [ "$rc" -ne 0 ]; then
+      echo "$(date -Is) $config seed $seed stopped with exit code $rc"
+      exit "$rc"
+    fi
+  done
+done
+echo "$(date -Is) held-out queue done"
