@@ -65,13 +65,17 @@ def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path)
     assert parents.get("s0") is not None and parents.get("s1") == parents["s0"], parents
     server = Path(f"/proc/{parents['s0']}/cmdline").read_bytes().replace(b"\0", b" ").decode()
     assert "multiprocessing.forkserver" in server, server
+    # The Ray worker has a process group of its own and outlives the killed driver by a moment, in which this
+    # short run could train to its end: it is killed at once, as its raylet would kill it.
+    worker = _parent(parents["s1"])
     os.killpg(proc.pid, signal.SIGKILL)
+    os.kill(worker, signal.SIGKILL)
     proc.wait()
-    assert not (second / "curve.png").is_file()  # killed with its trial unfinished
     deadline = time.monotonic() + 60
-    while _pid_alive(training):  # the trial's training process dies with its Ray worker
+    while _pid_alive(training):  # the fork server exits with its worker, and the run with the server
         assert time.monotonic() < deadline, "a trial's training process outlived the killed sweep"
-        time.sleep(0.5)
+        time.sleep(0.2)
+    assert not (second / "curve.png").is_file()  # killed with its trial unfinished
     finished = (first / "metrics.csv").read_bytes()
 
     resumed = _sweep("--resume", str(sweep))
@@ -81,6 +85,7 @@ def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path)
     assert (sweep / "logs" / "s0.log").read_text().count("# ") == 1
     log = (sweep / "logs" / "s1.log").read_text()
     assert log.count(" fresh: ") == 1 and log.count(" resume: ") == 1
+    assert "interrupted: SIGTERM" in log  # its server's death stopped it, after a checkpoint where it stood
     for seed, run in ((0, first), (1, second)):
         plain = tmp_path / f"plain-s{seed}"
         args = [f"seed={seed}", "algo=hrac", *RUN, "logger=csv", "checkpoint_every=800"]

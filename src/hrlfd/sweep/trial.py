@@ -4,14 +4,15 @@ to Tune as they land in ``metrics.csv``.
 The run directory is the trial's checkpoint (Tune keeps none of its own): a finished run is reported and not
 rerun, an unfinished one continues with ``hrlfd train --resume`` from its latest checkpoint (exactly, so its
 ``metrics.csv`` equals an uninterrupted run's), and a directory left without a saved config starts afresh. The
-child dies with its Ray worker (``PR_SET_PDEATHSIG``: SIGTERM, which makes it checkpoint and stop). A child
+child stops with its Ray worker, however that ends (SIGTERM, which makes it checkpoint and stop). A child
 process rather than the Tune worker itself, because a run installs signal handlers (the main thread's only, and
 Tune runs a function trainable in a thread) and sets its process's threads and allocator.
 
 The child is forked from a fork server (:mod:`multiprocessing`'s ``forkserver``) that the Ray worker starts with
 its first trial and that has imported torch, TorchRL and the recipe's modules once: with Tune reusing a worker
-for the next trial, each later trial's run starts without those seconds of imports. The server exits with the
-Ray worker, and the child with the server.
+for the next trial, each later trial's run starts without those seconds of imports. The child watches the Ray
+worker itself (the server outlives the worker while the server's children run); the server exits after its last
+child, or with the worker when it has none.
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ import csv
 import math
 import multiprocessing as mp
 import os
+import select
 import shutil
 import signal
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -111,11 +114,34 @@ def child_env() -> dict[str, str]:
     return {**env, **ONE_THREAD}
 
 
-def train_in_child(argv: list[str], log: str, env: dict[str, str], cwd: str) -> None:
-    """The child's body: ``hrlfd`` ``argv`` with its output appended to ``log``; exits with the CLI's code."""
+def _stop_with(pid: int) -> None:
+    """SIGTERM to this process (checkpoint and stop) once process ``pid`` has exited, whatever ended it: a thread
+    waits on a pidfd (polling each second where there is none). The fork server cannot carry a Ray worker's death
+    to its children: it runs until each of them has closed its copy of the server's "alive" pipe, which
+    :mod:`multiprocessing` hands to every process the server forks."""
+
+    def wait_and_stop() -> None:
+        from hrlfd.run.lock import _pid_alive
+
+        try:
+            fd = os.pidfd_open(pid)
+        except (AttributeError, OSError):  # no pidfds here, or ``pid`` is gone already
+            while _pid_alive(pid):
+                time.sleep(1.0)
+        else:
+            select.select([fd], [], [])
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=wait_and_stop, name=f"stop-with-{pid}", daemon=True).start()
+
+
+def train_in_child(argv: list[str], log: str, env: dict[str, str], cwd: str, worker: int) -> None:
+    """The child's body: ``hrlfd`` ``argv`` with its output appended to ``log``; exits with the CLI's code, and
+    stops when its parent or the Ray worker ``worker`` (the process that started it) exits."""
     _die_with_parent()
     if os.getppid() == 1:  # the server died before the line above
         raise SystemExit(1)
+    _stop_with(worker)
     fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     os.dup2(fd, 1)
     os.dup2(fd, 2)
@@ -140,7 +166,9 @@ def start_child(trial: Trial, argv: list[str], log: Path) -> mp.process.BaseProc
     entry = RECIPES.get(trial.recipe)
     ctx = fork_server_context([*LIBRARIES, "hrlfd.cli", *([entry.module] if entry else [])])
     proc = ctx.Process(
-        target=train_in_child, args=(argv, str(log), env, os.getcwd()), name=f"trial-{trial.name}"
+        target=train_in_child,
+        args=(argv, str(log), env, os.getcwd(), os.getpid()),
+        name=f"trial-{trial.name}",
     )
     proc.start()
     return proc
