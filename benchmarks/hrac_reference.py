@@ -124,23 +124,24 @@ def main(argv: list[str] | None = None) -> None:
     import torch
 
     torch.set_num_threads(1)
-    code = export_discrete(a.source.resolve(), Path(tempfile.mkdtemp(prefix="hrac-")))
-    install_shims(a.out.resolve() / "metrics.csv")
-    sys.path.insert(0, str(code))
-    os.chdir(a.out)  # HRAC writes its output/ folder into the working directory
-    import agent as hrac_agent  # HRAC's modules, imported once so that main.py's imports find them patched
-    import solver as hrac_solver
+    with tempfile.TemporaryDirectory(prefix="hrac-") as tmp:  # the export, removed when the run ends
+        code = export_discrete(a.source.resolve(), Path(tmp))
+        install_shims(a.out.resolve() / "metrics.csv")
+        sys.path.insert(0, str(code))
+        os.chdir(a.out)  # HRAC writes its output/ folder into the working directory
+        import agent as hrac_agent  # HRAC's modules, imported once so that main.py's imports find them patched
+        import solver as hrac_solver
 
-    hrac_agent.torch = cpu_torch()
-    build = hrac_solver.Solver.__init__
+        hrac_agent.torch = cpu_torch()
+        build = hrac_solver.Solver.__init__
 
-    def build_with_frames(self, args) -> None:
-        build(self, args)
-        self.agent.total_training_frames = a.frames
+        def build_with_frames(self, args) -> None:
+            build(self, args)
+            self.agent.total_training_frames = a.frames
 
-    hrac_solver.Solver.__init__ = build_with_frames
-    sys.argv = ["main.py", *MAZE_ARGS, "--seed", str(a.seed), *a.hrac_args]
-    runpy.run_path(str(code / "main.py"), run_name="__main__")  # HRAC's own command line and main()
+        hrac_solver.Solver.__init__ = build_with_frames
+        sys.argv = ["main.py", *MAZE_ARGS, "--seed", str(a.seed), *a.hrac_args]
+        runpy.run_path(str(code / "main.py"), run_name="__main__")  # HRAC's own command line and main()
 
 
 if __name__ == "__main__":
