@@ -131,6 +131,7 @@ class HRLDiscreteRecipe:
         self.last_eval: dict | None = None
         self.visits: list[tuple[int, torch.Tensor]] = []  # (frames, visit counts) at every evaluation
         self.wall_before, self.t0, self.bar, self.saved_collector = 0.0, _now(), None, None
+        self.carried = None  # a RayCollector kept open from ψ's exploration phase for the main phase
 
     def buffers(self) -> dict[str, TensorDictReplayBuffer]:
         out = {"hl_buffer": self.hl_rb}
@@ -175,7 +176,6 @@ class HRLDiscreteRecipe:
         cfg, agent = self.cfg, self.agent
         self.bar = progress_bar(cfg, self.frames)
         saved, self.saved_collector = self.saved_collector, None
-        carried = None  # a RayCollector's remote actors, from ψ's exploration phase into the main phase
         try:
             if self.checkpointer.last_frames is None:
                 self.save_checkpoint()  # frame 0: a resume target and a last good state from the start
@@ -188,7 +188,7 @@ class HRLDiscreteRecipe:
                     saved = None
                     keep = is_ray_collector(collector) and cfg.frames > pre_frames
                     run_phase(self, collector, self._pretrain_batch, sync_weights=False, keep_open=keep)
-                    carried = collector if keep else None
+                    self.carried = collector if keep else None
                     self._train_adjacency(cfg.adj_init_epochs)
                 if self.replay is not None:
                     self._imitate()
@@ -197,23 +197,13 @@ class HRLDiscreteRecipe:
                 self._boundary(None)  # between the phases nothing is in flight
             if self.phase == "main":
                 if cfg.frames - self.phase_start > 0:
-                    if carried is not None:
-                        collector, carried = carried, None
-                        carry_into_phase(
-                            collector,
-                            frames=cfg.frames - self.phase_start,
-                            seed=cfg.seed,
-                            env_call="base_env.set_exploration",
-                            on=False,
-                        )
-                        collector.update_policy_weights_()
-                    else:
-                        collector = self._collector(False, cfg.frames - self.phase_start, cfg.seed, saved)
+                    collector = self._collector(False, cfg.frames - self.phase_start, cfg.seed, saved)
                     run_phase(self, collector, self._main_batch)
                 finish_run(self)
         finally:
-            if carried is not None:
-                close_collector(carried)
+            if self.carried is not None:
+                close_collector(self.carried)
+                self.carried = None
             _close(self.bar)
 
     def cleanup(self) -> None:
@@ -237,8 +227,17 @@ class HRLDiscreteRecipe:
             )
 
     def _collector(self, pretrain: bool, total: int, seed: int, saved: dict | None):
-        """The phase's TorchRL collector; ``saved`` continues the one of a checkpoint."""
+        """The phase's TorchRL collector; ``saved`` continues the one of a checkpoint. The main phase continues
+        ψ's exploration phase's RayCollector where one was kept open (:attr:`carried`): its remote actors, their
+        envs switched to the task's start."""
         cfg = self.cfg
+        if not pretrain and self.carried is not None:
+            collector, self.carried = self.carried, None
+            carry_into_phase(
+                collector, frames=total, seed=seed, env_call="base_env.set_exploration", on=False
+            )
+            collector.update_policy_weights_()
+            return collector
 
         def build(total: int, seed: int):
             env_fn = functools.partial(
