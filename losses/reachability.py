@@ -21,7 +21,10 @@ with ĝ the subgoal in goal space. What this module leaves open is read three wa
   per-sample distance field min_j d(·, s^D_j) over the grid cells is read bilinearly at ĝ, so it has a gradient
   in the subgoal and can act on the actor's proposal (ours: the paper gives no differentiable exact d_st);
 * where it acts (in :class:`hrlfd.losses.ManagerLoss`): on the actor's proposal (differentiable through ψ) or
-  subtracted from the stored transition's reward r^h, so the critic carries it to earlier decisions.
+  subtracted from the stored transition's reward r^h, so the critic carries it to earlier decisions;
+* the radius of each demo point (``radius``): m for every one (the paper), or a radius m_j per point, the hinge
+  then being :math:`\min_{j\in\mathcal T} [d_{st}(s^D_j, \hat g)/m_j - 1]_+` (ours: a goal appended to an
+  incomplete demo can get half the demo's gap to it, so the subgoals on the way there are not penalized).
 
 Everything is one distance matrix between the batch and the demo rows and a masked min: no loop over either.
 """
@@ -50,6 +53,7 @@ class ReachabilityTerm(nn.Module):
             unreachable: for ``table``, an (H·W,) bool mask of the cells no subgoal can reach; they count as
             ``unreachable_distance`` steps (default: 1 + the largest finite distance of the table); interpolate:
             for ``table``, read the distance field bilinearly at the subgoal (differentiable) instead of at its cell.
+        radius: (T,) per-point radii m_j (default: m for every point).
     """
 
     def __init__(
@@ -67,6 +71,7 @@ class ReachabilityTerm(nn.Module):
         unreachable: torch.Tensor | None = None,
         unreachable_distance: float | None = None,
         interpolate: bool = False,
+        radius: torch.Tensor | None = None,
     ) -> None:
         super().__init__()
         if demo_set not in DEMO_SETS:
@@ -83,7 +88,12 @@ class ReachabilityTerm(nn.Module):
             raise ValueError(
                 f"demo_goals must be a non-empty (T, d) tensor, got shape {tuple(demo_goals.shape)}"
             )
+        if radius is not None and (radius.shape != (len(demo_goals),) or not bool((radius > 0).all())):
+            raise ValueError(
+                f"radius must hold one value > 0 per demo point ({len(demo_goals)}), got {radius.tolist()}"
+            )
         self.m, self.k, self.epsilon = float(m), float(k), float(epsilon)
+        self.register_buffer("radius", None if radius is None else radius.float())
         self.demo_set, self.window, self.distance = demo_set, int(window), distance
         self.grid_shape = grid_shape
         self.register_buffer("demo_goals", demo_goals.float())
@@ -189,14 +199,20 @@ class ReachabilityTerm(nn.Module):
             with torch.no_grad():
                 here_dist = self.distances(here, psi)
         mask = self.demo_mask(here_dist, t, len(target))
-        if self.interpolate:  # the field min_{j∈𝒯} d(x, s^D_j) over all cells x, read at ĝ
+        if self.interpolate:  # the field min_{j∈𝒯} d(x, s^D_j) (/ m_j) over all cells x, read at ĝ
             to_demo = self.cell_to_demo  # (H·W, T)
+            if self.radius is not None:
+                to_demo = to_demo / self.radius
             inf = torch.full((), float("inf"), device=to_demo.device)
             field = torch.where(mask[:, None, :], to_demo[None], inf).amin(-1)  # (N, H·W)
             nearest = self._field_at(field, target)
         else:
             d = self.distances(target, psi, psi_target)
+            if self.radius is not None:
+                d = d / self.radius
             nearest = torch.where(mask, d, torch.full_like(d, float("inf"))).amin(-1)
+        if self.radius is not None:  # already in units of each point's radius
+            return torch.relu(nearest - 1.0)
         return torch.relu(nearest / self.m - 1.0)
 
 

@@ -295,3 +295,62 @@ def test_psi_of_the_demo_is_computed_once_between_psi_steps_and_never_stale():
     assert not torch.equal(third, first)
     other = mlp(2, 16, 4)  # another ψ (a loaded checkpoint, a copy): its own embeddings
     torch.testing.assert_close(term.psi_demo(other), other(demo).detach(), rtol=0, atol=0)
+
+
+def test_a_per_point_radius_measures_each_distance_in_its_own_points_radius():
+    """H = min_j [d_j / m_j − 1]_+: a point with a larger radius forgives more, and a uniform radius is the
+    single-m term exactly, for ψ distances and for the interpolated exact field alike."""
+    demo = torch.tensor([[0.0, 0.0], [10.0, 0.0]])
+    wide_end = ReachabilityTerm(demo, m=5.0, k=10.0, epsilon=2.0, radius=torch.tensor([5.0, 20.0]))
+    here = torch.zeros(3, 2)
+    goal = torch.tensor([[5.0, 0.0], [0.0, 2.0], [13.0, 0.0]])  # d̃ = 5‖Δ‖ steps from each point
+    h = wide_end(here, goal, _Identity())
+    torch.testing.assert_close(h[0], torch.tensor(0.25))  # min(25/5, 25/20) − 1
+    torch.testing.assert_close(h[1], torch.tensor(10.0 / 5.0 - 1))  # min(10/5, 51/20) − 1: the first point's
+    assert h[2] == 0  # 15 steps from the second point, inside its radius 20
+    same = ReachabilityTerm(demo, m=5.0, k=10.0, epsilon=2.0, radius=torch.full((2,), 5.0))
+    single = ReachabilityTerm(demo, m=5.0, k=10.0, epsilon=2.0)
+    torch.testing.assert_close(same(here, goal, _Identity()), single(here, goal, _Identity()))
+    cells = torch.tensor([[11.0, 1.0], [11.0, 3.0]])
+    kw = dict(m=1.0, k=10.0, distance="table", cell_table=cell_distance_table(), grid_shape=MAZE_SHAPE)
+    smooth = ReachabilityTerm(cells, interpolate=True, radius=torch.tensor([1.0, 4.0]), **kw)
+    at = torch.tensor([[11.0, 8.0], [11.0, 8.5]])  # 7 and 5 | 7.5 and 5.5 steps from the two points
+    torch.testing.assert_close(smooth(torch.zeros(2, 2), at), torch.tensor([5.0 / 4 - 1, 5.5 / 4 - 1]))
+    with pytest.raises(ValueError, match="one value > 0 per demo point"):
+        ReachabilityTerm(demo, m=5.0, k=10.0, radius=torch.tensor([5.0]))
+    with pytest.raises(ValueError, match="one value > 0 per demo point"):
+        ReachabilityTerm(demo, m=5.0, k=10.0, radius=torch.tensor([5.0, 0.0]))
+
+
+def test_half_gap_gives_the_appended_goal_half_the_demos_gap_to_it():
+    """``reach_goal_radius=half_gap``: the quality-3 demo ends 28 BFS steps from G, so G's radius is 14 and a
+    subgoal midway between the demo's end and G is not penalized; at the default radius it is."""
+    from hrlfd.agents.discrete import make_reachability
+    from hrlfd.errors import HrlfdError
+    from hrlfd.registry import build_config
+
+    q3 = load_demo("maze_q3")
+    end = tuple(q3.states[-1, :2].long().tolist())
+    gap = int(bfs_distances(end)[MAZE_GOAL])
+    assert gap == 28
+    paper = make_reachability(build_config("maze", ["m=3", "reach_demo=all"]), q3)
+    ours = make_reachability(
+        build_config("maze", ["m=3", "reach_demo=all", "reach_goal_radius=half_gap"]), q3
+    )
+    assert paper.radius is None
+    assert ours.radius[:-1].eq(3.0).all() and ours.radius[-1] == gap / 2
+    dist_end, dist_goal = bfs_distances(end), bfs_distances()
+    way = (
+        (dist_end + dist_goal == gap) & (dist_end >= 12) & (dist_goal >= 12)
+    )  # on a shortest path, far from both
+    midway = way.nonzero().float()
+    assert len(midway) > 0
+    here = torch.tensor([end], dtype=torch.float32).expand(len(midway), 2)
+    d_demo = cell_distance_table()[
+        (midway[:, 0] * W + midway[:, 1]).long()[:, None], (q3.states[:, 0] * W + q3.states[:, 1]).long()
+    ].amin(-1)
+    expected = torch.relu(torch.minimum(d_demo / 3.0, dist_goal[way].float() / 14.0) - 1.0)
+    torch.testing.assert_close(ours(here, midway), expected)
+    assert (paper(here, midway) > ours(here, midway)).all()
+    with pytest.raises(HrlfdError, match="half_gap needs reach_distance=bfs"):
+        build_config("maze", ["reach_goal_radius=half_gap", "reach_distance=psi"])

@@ -78,6 +78,7 @@ reach_distance: bfs
 reach_until_frames: 300000
 reach_walls_unreachable: false
 demo_append_goal: true
+reach_goal_radius: m  # the paper's one radius for every demo point
 ctrl_lr: 0.0001
 ctrl_gamma: 0.99
 ctrl_entropy: 0.01

@@ -110,22 +110,32 @@ def make_agent(cfg, device: torch.device) -> DiscreteAgent:
 
 
 def make_reachability(cfg, demo) -> ReachabilityTerm | None:
-    """The reachability term H of the configured reading (None without η₁ or a demo)."""
+    """The reachability term H of the configured reading (None without η₁ or a demo); with
+    ``reach_goal_radius=half_gap`` an appended goal's radius is max(m, half the BFS steps from the demo's end to G)."""
     if demo is None or not cfg.eta_reachability:
         return None
     bfs = cfg.reach_distance == "bfs"
+    points = maze_reach_points(demo, cfg.demo_append_goal)
+    table = cell_distance_table() if bfs else None
+    radius = None
+    if cfg.reach_goal_radius == "half_gap" and len(points) > len(demo.states):  # the goal was appended
+        cells = points[-2:].round().long()
+        end, goal = (cells[:, 0] * MAZE_SHAPE[1] + cells[:, 1]).tolist()
+        radius = torch.full((len(points),), float(cfg.m))
+        radius[-1] = max(float(cfg.m), float(table[end, goal]) / 2)
     return ReachabilityTerm(
-        maze_reach_points(demo, cfg.demo_append_goal),
+        points,
         m=cfg.m,
         k=cfg.k,
         epsilon=cfg.epsilon,
         demo_set=cfg.reach_demo,
         window=cfg.reach_window,
         distance="table" if bfs else "psi",
-        cell_table=cell_distance_table() if bfs else None,
+        cell_table=table,
         grid_shape=MAZE_SHAPE,
         unreachable=wall_grid().reshape(-1) if bfs and cfg.reach_walls_unreachable else None,
         interpolate=bfs and cfg.reach_form == "actor",
+        radius=radius,
     )
 
 

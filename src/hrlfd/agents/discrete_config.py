@@ -57,6 +57,11 @@ class DiscreteConfig(AgentConfig):
         _, "bfs: a wall subgoal is farther than any cell (else: as its neighbours)"
     )
     demo_append_goal: bool = knob(_, "an incomplete demo gets the goal appended to its states (paper §5.1)")
+    reach_goal_radius: str = knob(
+        _,
+        "the appended goal's radius: m | half_gap (ours: max(m, half the BFS steps from the demo's end to G))",
+        choices=("m", "half_gap"),
+    )
     ctrl_lr: float = knob(_, "controller's learning rate", "positive")
     ctrl_gamma: float = knob(_, "controller's discount", "unit_interval")
     ctrl_entropy: float = knob(_, "entropy bonus", "non_negative")
@@ -84,3 +89,7 @@ class DiscreteConfig(AgentConfig):
         validate_common(self, LOGGERS, DEVICES)
         require(self.man_noise is not None, "man_noise must be set")
         require(self.warmup_transitions <= self.man_buffer, "warmup_transitions cannot exceed man_buffer")
+        require(
+            self.reach_goal_radius == "m" or self.reach_distance == "bfs",
+            "reach_goal_radius=half_gap needs reach_distance=bfs (the gap in exact steps)",
+        )
