@@ -17,3 +17,7 @@ default: []
 # exact BFS distances read bilinearly at ĝ, on the actor's proposal (ours), m = 1 and 3
 ab_m1: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=1, reach_form=actor, reach_distance=bfs]
 ab_m3: [algo=rbrs, demo=maze_q4, reach_demo=ahead, reach_window=200, m=3, reach_form=actor, reach_distance=bfs]
+# the quality-3 demo ends 28 BFS steps from G (benchmarks/diagnostics/reach_gap.py): its appended goal with the
+# radius of every demo point (m = 3), or with half that gap (reach_goal_radius=half_gap, ours); the default reading
+q3_m3: [algo=rbrs, demo=maze_q3, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_goal_radius=m]
+q3_half_gap: [algo=rbrs, demo=maze_q3, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_goal_radius=half_gap]
