@@ -25,3 +25,5 @@ q3_half_gap: [algo=rbrs, demo=maze_q3, reach_form=actor, reach_demo=ahead, reach
 # rbrs (its η₂, η₁, λ and reading; ours): the held-out seed 5 of `forger` first reached 5.5 at 110k frames
 forger: [algo=forger, demo=maze_q4, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
 rbrs_forger: [algo=forger, demo=maze_q4, eta_adjacency=20, eta_reachability=20, shaping=1, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
+# the same with a floor under the demo share: the demo buffer is kept at a tenth of every batch (ours)
+rbrs_forger_keep10: [algo=forger, demo=maze_q4, eta_adjacency=20, eta_reachability=20, shaping=1, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.1, forger_bc=1.0]
