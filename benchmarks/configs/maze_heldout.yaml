@@ -21,3 +21,7 @@ forger: [algo=forger, demo=maze_q4, forger_pretrain_updates=1000, forger_decay_e
 a2: [algo=a2, demo=maze_q4, a2_demo_fraction=0.75, a2_eps=0.2, a2_tau=0.3]
 # the UOF baseline (Yang et al. 2021): options over the demo's waypoints, 75 % of the episodes in the demonstrated order
 uof: [algo=uof, demo=maze_q4, uof_demo_fraction=0.75, uof_option_steps=20, uof_eps_decay_episodes=500]
+# ForgER's imitation phase and demo replay under the default rbrs (ours), picked on the tuning seeds 0–4
+# (maze_screen.yaml); its check runs on seeds 15–24, as the idea came from `forger`'s seed 5:
+#   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS=rbrs_forger bash benchmarks/heldout_queue.sh WORKTREE OUT
+rbrs_forger: [algo=forger, demo=maze_q4, eta_adjacency=20, eta_reachability=20, shaping=1, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
