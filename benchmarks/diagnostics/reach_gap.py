@@ -19,25 +19,10 @@ import argparse
 import torch
 
 from hrlfd.agents.discrete import make_reachability
-from hrlfd.envs.maze import MAZE_SHAPE, bfs_distances
+from hrlfd.data.maze_demos import _BfsPlanner
+from hrlfd.envs.maze import MAZE_GOAL
 from hrlfd.recipes.hrl_discrete import load_task_demo
 from hrlfd.registry import build_config
-
-
-def path_to_goal(start: tuple[int, int]) -> list[tuple[int, int]]:
-    """A shortest path of cells from ``start`` to G (each step one BFS step closer)."""
-    dist = bfs_distances()
-    h, w = MAZE_SHAPE
-    path = [start]
-    while dist[path[-1]] > 0:
-        r, c = path[-1]
-        closer = [
-            (r + dr, c + dc)
-            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))
-            if 0 <= r + dr < h and 0 <= c + dc < w and 0 <= dist[r + dr, c + dc] < dist[r, c]
-        ]
-        path.append(closer[0])
-    return path
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -59,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
     for name in a.demos:
         demo = load_task_demo(name)
         end = tuple(demo.states[-1, :2].long().tolist())
-        path = path_to_goal(end)
+        path = _BfsPlanner(MAZE_GOAL).route(end)  # the demo planner's shortest route to G
         here = torch.tensor(path, dtype=torch.float32)
         target = torch.tensor([path[min(i + a.ahead, len(path) - 1)] for i in range(len(path))]).float()
         for m in a.m:
