@@ -14,6 +14,7 @@ import pytest
 import torch
 from conftest import TINY_MAZE, stop_maze_at
 
+import hrlfd
 import hrlfd.agents.discrete as maze_agents
 import hrlfd.recipes.hrl_discrete as maze
 from hrlfd import checkpoint as ckpt
@@ -281,9 +282,17 @@ def test_wandb_resumes_the_same_run_id(tmp_path, stopped):
     shutil.copytree(stopped, run_dir)
     assert [int(r["frames"]) for r in rows(run_dir)] == [880]  # stopped mid-run
     assert main(["train", "--resume", str(run_dir)]) == 0
-    wandb_id = json.loads((run_dir / "run.json").read_text())["wandb_id"]
+    info = json.loads((run_dir / "run.json").read_text())
     runs = sorted((run_dir / "wandb").glob("offline-run-*"))
-    assert len(runs) == 2 and all(r.name.endswith(wandb_id) for r in runs)
+    assert len(runs) == 2 and all(r.name.endswith(info["wandb_id"]) for r in runs)
+    # one provenance record per life, naming the code it ran
+    assert [life["resumed"] for life in info["lives"]] == [False, True]
+    repo = Path(__file__).resolve().parents[1]
+    head = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True)
+    editable = Path(hrlfd.__file__).resolve().is_relative_to(repo / "src")
+    expected = head.stdout.strip() if head.returncode == 0 and editable else None
+    assert all(life["git_commit"] == expected for life in info["lives"])
+    assert all(life["torch"] == torch.__version__ and life["hrlfd"] for life in info["lives"])
 
 
 def test_multiprocess_collector_run_resumes_without_gaps(tmp_path, reference):

@@ -77,16 +77,19 @@ def atomic_save(obj: Any, path: Path) -> int:
     return path.stat().st_size
 
 
-def run_info(run_dir: Path) -> dict[str, str]:
-    """``<run_dir>/run.json``: identifiers that outlive every life of a run (the W&B run id)."""
+def run_info(run_dir: Path, life: dict | None = None) -> dict:
+    """``<run_dir>/run.json``: what outlives every life of a run: the W&B run id, and under ``lives`` one record
+    per life (:func:`hrlfd.run.provenance.life_record`), ``life`` appended when given."""
     import json
     import uuid
 
     path = Path(run_dir) / "run.json"
-    if path.is_file():
-        return json.loads(path.read_text())
-    info = {"wandb_id": uuid.uuid4().hex[:12]}
+    info = json.loads(path.read_text()) if path.is_file() else {"wandb_id": uuid.uuid4().hex[:12]}
+    if life is None and path.is_file():
+        return info
+    if life is not None:
+        info.setdefault("lives", []).append(life)
     tmp = path.with_name("run.json.tmp")
-    tmp.write_text(json.dumps(info))
+    tmp.write_text(json.dumps(info, indent=1))
     os.replace(tmp, path)
     return info

@@ -50,6 +50,7 @@ def launch(recipe_cls: type[Recipe], cfg: Any, resume: bool, load_demo, demo_sou
     from hrlfd.data.demo import save_demo
     from hrlfd.run.directory import create_run_dir, resolve_device, run_info, save_config, seed_everything
     from hrlfd.run.lock import RunLock
+    from hrlfd.run.provenance import life_record
 
     torch.set_num_threads(cfg.threads)
     device = resolve_device(cfg.device)
@@ -61,7 +62,7 @@ def launch(recipe_cls: type[Recipe], cfg: Any, resume: bool, load_demo, demo_sou
         run_dir = create_run_dir(cfg.run_dir, cfg.recipe, cfg.algo, cfg.seed)
         cfg.run_dir = str(run_dir)
     with RunLock(run_dir):
-        info = run_info(run_dir)
+        info = run_info(run_dir, life_record(resumed=resume))
         if not resume:
             save_config(run_dir, cfg)
             if demo is not None:
