@@ -54,3 +54,22 @@ def test_without_git_no_commit_is_named(repo, monkeypatch):
 def test_a_life_record_says_when_and_whether_it_resumed():
     life = provenance.life_record(resumed=True)
     assert life["resumed"] is True and life["started"].endswith("Z") and len(life["started"]) == 20
+
+
+def test_the_code_summary_names_one_version_or_warns_of_several(tmp_path):
+    import json
+
+    def run(name: str, lives) -> tuple[str, Path]:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "run.json").write_text(json.dumps({"wandb_id": "x", "lives": lives}))
+        return name, tmp_path / name
+
+    same = [run(n, [{"git_commit": "c" * 40, "git_dirty": False}]) for n in ("a", "b")]
+    line, by_code = provenance.code_summary(same)
+    assert line == "Code: every run on cccccccccc (2 runs)." and by_code == {"cccccccccc": ["a", "b"]}
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "run.json").write_text("{not json")
+    assert provenance.recorded_code(broken) == ["unrecorded"]
+    line, _ = provenance.code_summary([*same, ("broken", broken)])
+    assert line.startswith("Code: the runs are on 2 versions, compare with care")

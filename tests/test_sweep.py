@@ -151,7 +151,18 @@ def test_report_pools_seeds_per_configuration_against_hand_numbers(tmp_path):
     for name, values in rewards.items():
         rows = [{"frames": f, "wall_s": f / 100, "eval_reward": r} for f, r in zip((800, 1600, 2400), values)]
         _write_run(d / "runs" / name, rows, frames=2400, curve=True)
+    lives = {"rbrs-s0": [("a" * 40, False), ("b" * 40, True)], "rbrs-s1": [("a" * 40, False)]}
+    for name, code in lives.items():  # the other runs have no provenance record
+        record = [{"git_commit": c, "git_dirty": dirty} for c, dirty in code]
+        (d / "runs" / name / "run.json").write_text(json.dumps({"wandb_id": "x", "lives": record}))
     table, out = report(d, reps=200)
+    assert out["code"] == {
+        "aaaaaaaaaa": ["rbrs-s0", "rbrs-s1"],
+        "bbbbbbbbbb+changes": ["rbrs-s0"],
+        "unrecorded": ["hrac-s0", "hrac-s1", "hrac-s2", "hrac-s3", "rbrs-s2", "rbrs-s3", "rbrs-s4"],
+    }
+    assert "3 versions, compare with care" in out["code_summary"]
+    assert out["code_summary"] in (d / "report.md").read_text()
     assert list(group_trials(trials)) == ["hrac", "rbrs"] and config_label(trials[0]) == "hrac"
     r = out["configurations"]["rbrs"]
     hit = r["frames_to_target"]

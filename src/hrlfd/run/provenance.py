@@ -9,8 +9,10 @@ directory's repository, which need not be hrlfd's.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import time
+from collections.abc import Iterable
 from pathlib import Path
 
 
@@ -60,3 +62,33 @@ def life_record(resumed: bool) -> dict[str, str | bool | None]:
     """One entry of ``run.json``'s ``lives``: the start time (UTC, ISO 8601), ``resumed`` and :func:`code_version`."""
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     return {"started": started, "resumed": resumed, **code_version()}
+
+
+def recorded_code(run_dir: Path) -> list[str]:
+    """The code each life of a run ran, as labels: the commit's first 10 hex digits, ``+changes`` where tracked
+    files had uncommitted changes, ``"unrecorded"`` where ``run.json`` names none (no record, or not a checkout)."""
+    path = Path(run_dir) / "run.json"
+    try:
+        lives = json.loads(path.read_text()).get("lives", []) if path.is_file() else []
+    except (OSError, ValueError, AttributeError):
+        lives = []
+    labels = []
+    for life in lives:
+        commit = life.get("git_commit") if isinstance(life, dict) else None
+        labels.append(
+            "unrecorded" if not commit else commit[:10] + ("+changes" if life.get("git_dirty") else "")
+        )
+    return labels or ["unrecorded"]
+
+
+def code_summary(runs: Iterable[tuple[str, Path]]) -> tuple[str, dict[str, list[str]]]:
+    """One line saying which code the named runs ran, and {label: [run names]} (:func:`recorded_code`); a run
+    resumed on other code counts under each label."""
+    by_code: dict[str, list[str]] = {}
+    for name, run_dir in runs:
+        for label in dict.fromkeys(recorded_code(run_dir)):
+            by_code.setdefault(label, []).append(name)
+    parts = [f"{label} ({len(names)} runs)" for label, names in sorted(by_code.items())]
+    if len(by_code) == 1:
+        return f"Code: every run on {parts[0]}.", by_code
+    return f"Code: the runs are on {len(by_code)} versions, compare with care: {', '.join(parts)}.", by_code

@@ -30,8 +30,8 @@ def _print_report(sweep_dir: Path) -> None:
     from hrlfd.sweep.report import report
 
     try:
-        table, _ = report(sweep_dir, plot=False)
-        print(table, flush=True)
+        table, out = report(sweep_dir, plot=False)
+        print(f"{table}\n{out['code_summary']}", flush=True)
     except HrlfdError as e:  # several recipes: the report needs --metric/--target
         print(f"(report: {e})", flush=True)
 
@@ -97,7 +97,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     if args.reps < 1:
         raise HrlfdError(f"--reps must be ≥ 1, got {args.reps}")
     table, out = report(args.sweep_dir, metric=args.metric, target=args.target, reps=args.reps)
-    print(table)
+    print(f"{table}\n{out['code_summary']}")
     if "figure" in out:
         print(f"curves: {out['figure']}")
     return 0

@@ -1,6 +1,7 @@
 """``hrlfd report <sweep_dir>``: per configuration of a sweep (its trials pooled over seeds), the IQM and median
 of the final metric and of the frames to a target, with 95 % stratified-bootstrap intervals (``rliable``), as a
-markdown table (``report.md``), numbers (``report.json``) and learning curves (``curves_<metric>.png``)."""
+markdown table (``report.md``), numbers (``report.json``) and learning curves (``curves_<metric>.png``), with the
+code the runs ran (the commits their ``run.json`` records, :func:`hrlfd.run.provenance.code_summary`)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from hrlfd.errors import HrlfdError
+from hrlfd.run.provenance import code_summary
 from hrlfd.sweep.driver import load_sweep
 from hrlfd.sweep.grid import Trial
 from hrlfd.sweep.stats import json_safe, seeds_label, summarize
@@ -82,13 +84,14 @@ def report(
         default_metric, default_target = TARGETS[next(iter(recipes))]
         metric = default_metric if metric is None else metric
         target = default_target if target is None else target
-    rows_md, numbers, curves = [], {}, {}
+    rows_md, numbers, curves, with_rows = [], {}, {}, []
     for label, ts in group_trials(trials).items():
         runs = {}
         for i, t in enumerate(ts):
             rows = read_rows(spec["runs_dir"] / t.name / "metrics.csv")
             if rows:
                 runs[t.seed() if t.seed() is not None else i] = rows
+                with_rows.append((t.name, spec["runs_dir"] / t.name))
         if not runs:
             numbers[label] = {"trials": len(ts), "seeds": []}
             rows_md.append(f"| {label} | 0 of {len(ts)} | – | – | – | – | – | – |")
@@ -112,10 +115,12 @@ def report(
         f"final {metric}: median | frames/s (median) |"
     )
     table = "\n".join([head, "|---" * 8 + "|", *rows_md])
-    out = {"metric": metric, "target": target, "reps": reps, "configurations": numbers}
+    code_line, by_code = code_summary(with_rows)
+    out = {"metric": metric, "target": target, "reps": reps, "configurations": numbers, "code": by_code}
+    out["code_summary"] = code_line
     (sweep_dir / "report.md").write_text(
         f"Sweep `{sweep_dir.name}`: IQM intervals are 95 % stratified-bootstrap percentile intervals (rliable, "
-        f"{reps} resamples, seed 0).\n\n{table}\n"
+        f"{reps} resamples, seed 0). {code_line}\n\n{table}\n"
     )
     (sweep_dir / "report.json").write_text(json.dumps(json_safe(out), indent=1) + "\n")
     if plot and curves:
