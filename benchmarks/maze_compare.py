@@ -53,6 +53,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from hrlfd.run.provenance import code_summary
 from hrlfd.sweep import stats
 from hrlfd.sweep.report import frames_label, interval_label
 from hrlfd.sweep.stats import final_value, seeds_label
@@ -412,7 +413,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         f"IQM intervals: 95 % stratified bootstrap (rliable), {a.reps} resamples, seed {a.bootstrap_seed}."
     )
     missing = [n for n in configs if not runs[n]]
-    notes = [f"No runs yet: {', '.join(missing)}."] if missing else []
+    code_line, by_code = code_summary((d.name, d) for ds in run_dirs.values() for d in ds.values())
+    notes = [code_line, *([f"No runs yet: {', '.join(missing)}."] if missing else [])]
     if unfinished:
         notes.append(f"Unfinished (no curve.png): {', '.join(unfinished)}.")
     table = "\n".join([header, *notes, "", markdown_table(lines)])
@@ -429,6 +431,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         "bootstrap_seed": a.bootstrap_seed,
         "note": "IQM entries are [point, lo, hi]; 'inf' = not reached; null = NaN (undefined)",
         "configs": summaries,
+        "code": by_code,
     }
     summary_name = f"summary_{a.until // 1000}k.json" if a.until else "summary.json"
     (a.out / summary_name).write_text(json.dumps(_json_num(summary), indent=2, ensure_ascii=False) + "\n")

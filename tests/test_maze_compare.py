@@ -172,3 +172,24 @@ def test_generated_config_set_matches_the_old_mode():
         "rbrs q3": ["algo=rbrs", "demo=maze_q3"],
         "rbrs q4": ["algo=rbrs", "demo=maze_q4"],
     }
+
+
+def test_summary_only_tables_finished_runs_and_names_their_code(tmp_path, capsys):
+    configs = tmp_path / "set.yaml"
+    configs.write_text("a: [algo=hrac]\n")
+    out = tmp_path / "out"
+    for seed, (commit, values) in enumerate([("c" * 40, (1.0, 5.6)), ("d" * 40, (1.0, 2.0))]):
+        d = mc.run_dir_for(out, "a", seed)
+        d.mkdir(parents=True)
+        lines = ["frames,wall_s,eval_reward", *(f"{f},{f / 100},{r}" for f, r in zip((800, 1600), values))]
+        (d / "metrics.csv").write_text("\n".join(lines) + "\n")
+        (d / "curve.png").write_bytes(b"")
+        (d / "run.json").write_text(json.dumps({"lives": [{"git_commit": commit, "git_dirty": False}]}))
+    mc.main(
+        ["--configs", str(configs), "--seeds", "0-1", "--summary-only", "--frames", "1600", "--out", str(out)]
+    )
+    table = (out / "table.md").read_text()
+    assert "the runs are on 2 versions, compare with care: cccccccccc (1 run), dddddddddd (1 run)" in table
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["code"] == {"cccccccccc": ["a-s0"], "dddddddddd": ["a-s1"]}
+    assert summary["configs"]["a"]["reached"] == 1

@@ -88,7 +88,7 @@ def code_summary(runs: Iterable[tuple[str, Path]]) -> tuple[str, dict[str, list[
     for name, run_dir in runs:
         for label in dict.fromkeys(recorded_code(run_dir)):
             by_code.setdefault(label, []).append(name)
-    parts = [f"{label} ({len(names)} runs)" for label, names in sorted(by_code.items())]
+    parts = [f"{label} ({len(n)} run{'s' * (len(n) != 1)})" for label, n in sorted(by_code.items())]
     if len(by_code) == 1:
         return f"Code: every run on {parts[0]}.", by_code
     return f"Code: the runs are on {len(by_code)} versions, compare with care: {', '.join(parts)}.", by_code
