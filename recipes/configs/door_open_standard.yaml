@@ -79,6 +79,10 @@ man_updates_per_frame: 0.2
 man_candidates: 10
 correction_precision: float32
 
+# how both levels' TD3 updates execute (the same math): compiled, and on CUDA as CUDA graphs
+compile: false
+cudagraphs: false
+
 # the controller (TD3 on (s̄, g))
 ctrl_lr_actor: 0.0001
 ctrl_lr_critic: 0.001

@@ -36,6 +36,7 @@ from hrlfd.modules.hierarchical import ManagerStep
 from hrlfd.modules.masking import MaskedObservation
 from hrlfd.modules.networks import AdjacencyNetwork, ScaledInput, ScaledSquash, mlp
 from hrlfd.modules.similarity import SimilarityPotential
+from hrlfd.run.compiled import compile_losses
 from hrlfd.training import adam, manager_td3_step
 
 
@@ -121,7 +122,8 @@ def make_agent(cfg: ContinuousConfig, device: torch.device) -> ContinuousAgent:
 
 def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> ContinuousLosses:
     """The manager's TD3 with its two hinges, the controller's TD3 with the similarity shaping, ψ's contrastive
-    loss; ``time_limit_terminal`` makes both TD targets stop at a time-out."""
+    loss; ``time_limit_terminal`` makes both TD targets stop at a time-out; ``compile`` / ``cudagraphs`` compile
+    both TD3 losses (:func:`hrlfd.run.compiled.compile_losses`)."""
     task, s = cfg.task, agent.subgoal_scale
     man_cls, lfd = manager_loss_choice(demo, cfg.manager_shaping, cfg.k, cfg.sim_sigma_s, cfg.sim_sigma_g)
     ctrl_cls, forger = ControllerTD3Loss, {}
@@ -180,7 +182,10 @@ def make_losses(cfg: ContinuousConfig, agent: ContinuousAgent, demo, device) -> 
         man.set_keys(terminated="done")
         ctrl.set_keys(terminated="done")
     adj = AdjacencyLoss(agent.psi, margin_pos=cfg.adj_margin_pos, margin_neg=cfg.adj_margin_neg)
-    return ContinuousLosses(manager=man.to(device), controller=ctrl.to(device), adjacency=adj)
+    man, ctrl = man.to(device), ctrl.to(device)
+    if cfg.compile or cfg.cudagraphs:
+        compile_losses((man, ctrl), device, cudagraphs=cfg.cudagraphs)
+    return ContinuousLosses(manager=man, controller=ctrl, adjacency=adj)
 
 
 def make_optimizers(cfg: ContinuousConfig, losses: ContinuousLosses) -> dict[str, torch.optim.Optimizer]:

@@ -59,6 +59,12 @@ class ContinuousConfig(AgentConfig):
         "timings: docs/results/micro_benchmarks.md)",
         choices=("float32", "bfloat16"),
     )
+    compile: bool = knob(
+        _, "torch.compile both levels' TD3 losses (inductor; timings: docs/results/micro_benchmarks.md)"
+    )
+    cudagraphs: bool = knob(
+        _, "on CUDA: the compiled losses' forward and backward replayed as CUDA graphs (mode reduce-overhead)"
+    )
     ctrl_lr_actor: float = knob(_, "controller actor's learning rate", "positive")
     ctrl_lr_critic: float = knob(_, "controller critics' learning rate", "positive")
     ctrl_weight_decay: float = knob(_, "weight decay of the controller's critics (HRAC)", "non_negative")
@@ -105,6 +111,10 @@ class ContinuousConfig(AgentConfig):
         )
         self.task.resolve(self)
         validate_common(self, LOGGERS, DEVICES)
+        require(
+            not self.cudagraphs or self.device != "cpu",
+            "cudagraphs=true needs a CUDA device; device=cpu has none",
+        )
         require(
             not (self.waypoint_sequenced or self.option_manager) or self.task.waypoint_final is not None,
             f"algo={self.algo}'s demo waypoints end at the task's goal; {self.recipe} has none",

@@ -1,0 +1,90 @@
+"""A short Ant Maze run eager, compiled (``compile=true``) and, on CUDA, as CUDA graphs (``cudagraphs=true``): the
+wall time of each and how far each run's logged losses and evaluations are from the eager run's.
+
+Each mode is one ``hrlfd train`` in its own process, from the same seed; the compiled modes draw TD3's target
+noise from eager's random stream (``hrlfd.run.compiled``), so they differ from eager only by the rounding of
+fused arithmetic. The first compiled run of a machine also fills inductor's cache. Figures:
+``docs/results/micro_benchmarks.md``.
+
+    python benchmarks/compiled_run_equality.py [--device cpu|cuda] [--frames 400] [key=value ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+#: A small run: two evaluations, updates from frame 100 on (the suite's tiny Ant config).
+SMALL = [
+    "algo=hrac",
+    "demo=null",
+    "num_envs=2",
+    "rollout_len=50",
+    "max_steps=60",
+    "hidden=32",
+    "eval_episodes=2",
+    "learning_starts=100",
+    "ctrl_batch=16",
+    "man_batch=16",
+    "ctrl_buffer=1000",
+    "man_buffer=100",
+    "adj_retrain_frames=200",
+    "adj_epochs=1",
+    "checkpoint_every=0",
+    "logger=csv",
+    "progress=false",
+]
+COLUMNS = ("loss_controller_critic", "loss_controller_actor", "loss_manager_critic", "eval_reward")
+
+
+def run(out: Path, device: str, frames: int, extra: list[str]) -> tuple[float, list[dict[str, str]]]:
+    hrlfd = Path(sys.executable).with_name("hrlfd")
+    argv = [str(hrlfd), "train", "ant_maze", *SMALL, f"frames={frames}", f"eval_every={frames // 2}"]
+    argv += [f"device={device}", *extra, f"run_dir={out}"]
+    t0 = time.perf_counter()
+    subprocess.run(argv, check=True, capture_output=True)
+    with (out / "metrics.csv").open() as f:
+        return time.perf_counter() - t0, list(csv.DictReader(f))
+
+
+def largest_gap(a: list[dict[str, str]], b: list[dict[str, str]]) -> float:
+    """The largest relative difference over the logged columns of two runs' rows (inf if their frames differ)."""
+    if [r["frames"] for r in a] != [r["frames"] for r in b]:
+        return math.inf
+    gaps = [
+        abs(float(x[c]) - float(y[c])) / max(abs(float(x[c])), 1e-12)
+        for x, y in zip(a, b)
+        for c in COLUMNS
+        if x.get(c) and y.get(c)
+    ]
+    return max(gaps, default=0.0)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--frames", type=int, default=400)
+    p.add_argument("overrides", nargs="*")
+    a = p.parse_args()
+    modes = {"eager": [], "compile": ["compile=true"]}
+    if a.device.startswith("cuda"):
+        modes["cudagraphs"] = ["cudagraphs=true"]
+    with tempfile.TemporaryDirectory() as tmp:
+        results = {
+            name: run(Path(tmp) / name, a.device, a.frames, [*a.overrides, *extra])
+            for name, extra in modes.items()
+        }
+    print(f"ant_maze, {a.frames} frames, device={a.device}, {' '.join(a.overrides) or 'no overrides'}")
+    eager = results["eager"][1]
+    for name, (wall, rows) in results.items():
+        print(f"{name:10s} {wall:7.1f} s   largest relative gap to eager: {largest_gap(eager, rows):.2e}")
+
+
+if __name__ == "__main__":
+    main()
