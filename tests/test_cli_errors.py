@@ -124,7 +124,7 @@ def test_bad_input_and_help_are_answered_before_torch_loads():
         "2 False ['hrlfd: error: k must be ≥ 1, got 0']",
         "2 False ['hrlfd: error: frames must be > 0, got -1']",
         "2 False [\"hrlfd: error: unknown algo 'bogus'; expected one of "
-        'hrl0, hrac, hrl_rs, rbrs, lfd_hrl, lfd_hrl_ac, forger, a2, uof"]',
+        'hrl0, hrac, hrl_rs, rbrs, lfd_hrl, lfd_hrl_ac, forger, a2, uof, rbrs_forger"]',
         "2 False [\"hrlfd: error: unknown recipe 'nope'; expected one of "
         'maze, ant_maze, ant_gather, door_open, drawer_open"]',
         "0 False []",

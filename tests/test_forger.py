@@ -258,3 +258,21 @@ def test_a_forger_run_resumes_exactly_across_the_demo_share_and_the_forgetting(t
     assert _metrics(run_dir) == ref
     final = torch.load(run_dir / "checkpoint" / "state.pt", weights_only=True)
     assert final["forger"] == {"episodes": 8, "forgotten": True} and not final["buffers"]["demo_hl_buffer"]
+
+
+@pytest.mark.parametrize("recipe", ["maze", "ant_maze"])
+def test_rbrs_forger_is_rbrs_terms_under_forgers_replay(recipe):
+    demo = "demo=maze_q4" if recipe == "maze" else "demo=/nonexistent/demo.pt"  # configs read no demo file
+    cfg = build_config(recipe, ["algo=rbrs_forger", demo, "hidden=16", "device=cpu"])
+    rbrs = build_config(recipe, ["algo=rbrs", demo, "hidden=16", "device=cpu"])
+    terms = ("eta_adjacency", "eta_reachability", "shaping", "manager_shaping")
+    assert [getattr(cfg, t) for t in terms] == [getattr(rbrs, t) for t in terms] == [20.0, 20.0, 1.0, 0.0]
+    assert cfg.demo_replay and not rbrs.demo_replay and cfg.uses_demo
+    if recipe == "maze":
+        demo_ = maze.load_task_demo("maze_q4")
+        losses = maze.make_losses(cfg, maze.make_agent(cfg, torch.device("cpu")), demo_, torch.device("cpu"))
+        assert isinstance(losses.controller, ForgERControllerA2CLoss) and isinstance(
+            losses.manager, ForgERManagerLoss
+        )
+        assert losses.manager.eta_adjacency == 20.0 and losses.manager.reachability is not None
+        assert losses.controller.shaping == 1.0

@@ -21,7 +21,8 @@ T = TypeVar("T")
 #: (LfD-HRL, a baseline: Brys et al. 2015 at both levels, :mod:`hrlfd.losses.lfd_hrl`). Explicit keys override them.
 #: ``forger`` (ForgER, Skrynnik et al. 2021) is HRL-0 plus the demo replay of the ``forger_*`` keys; ``a2`` (A²,
 #: Yang et al. 2022) the flat controller sequenced by the demo's waypoints (``a2_*`` keys); ``uof`` (UOF, Yang et
-#: al. 2021) options over those waypoints (``uof_*`` keys).
+#: al. 2021) options over those waypoints (``uof_*`` keys). ``rbrs_forger`` (ours) is ``rbrs``'s terms under
+#: ForgER's imitation phase and demo replay.
 ALGO_PRESETS: dict[str, dict[str, float]] = {
     "hrl0": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
     "hrac": {"eta_adjacency": 20.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
@@ -32,10 +33,11 @@ ALGO_PRESETS: dict[str, dict[str, float]] = {
     "forger": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
     "a2": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
     "uof": {"eta_adjacency": 0.0, "eta_reachability": 0.0, "shaping": 0.0, "manager_shaping": 0.0},
+    "rbrs_forger": {"eta_adjacency": 20.0, "eta_reachability": 20.0, "shaping": 1.0, "manager_shaping": 0.0},
 }
 
 #: The presets whose demonstration enters through replay (ForgER, :mod:`hrlfd.data.forger`), not a loss term.
-DEMO_REPLAY_ALGOS = ("forger",)
+DEMO_REPLAY_ALGOS = ("forger", "rbrs_forger")
 #: The presets without a learnt manager: the demo's waypoints sequence a flat goal-conditioned policy (A²,
 #: :mod:`hrlfd.transforms.waypoints`).
 WAYPOINT_ALGOS = ("a2",)
@@ -302,7 +304,7 @@ class HierarchyConfig:
 
     @property
     def demo_replay(self) -> bool:
-        """True when the demo's transitions are replayed (``algo=forger``)."""
+        """True when the demo's transitions are replayed (``algo=forger``, ``rbrs_forger``)."""
         return getattr(self, "algo", None) in DEMO_REPLAY_ALGOS
 
 

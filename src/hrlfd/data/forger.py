@@ -122,7 +122,9 @@ def check_forger_demo(demo) -> None:
 
     source = demo.metadata.get("file") if demo is not None else None
     if demo is None:
-        raise DemoError("algo=forger replays a demonstration: set demo=<name or path>")
+        raise DemoError(
+            "ForgER's replay (algo=forger, rbrs_forger) needs a demonstration: set demo=<name or path>"
+        )
     if demo.actions is None:
         name = source or demo.env_id
         raise DemoError(f"demo '{name}': ForgER needs the demo's actions, which this demo does not hold")
