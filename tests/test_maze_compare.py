@@ -193,3 +193,22 @@ def test_summary_only_tables_finished_runs_and_names_their_code(tmp_path, capsys
     summary = json.loads((out / "summary.json").read_text())
     assert summary["code"] == {"cccccccccc": ["a-s0"], "dddddddddd": ["a-s1"]}
     assert summary["configs"]["a"]["reached"] == 1
+
+
+def test_the_table_from_csv_files_reads_seeds_from_the_names_and_refuses_an_empty_glob(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location(
+        "maze_table_from_csv", ROOT / "benchmarks" / "maze_table_from_csv.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for seed, values in ((3, (1.0, 5.6, 5.7)), (7, (1.0, 2.0, 3.0))):
+        lines = [
+            "frames,wall_s,eval_reward",
+            *(f"{f},{f / 100},{r}" for f, r in zip((800, 1600, 2400), values)),
+        ]
+        (tmp_path / f"a-s{seed}.csv").write_text("\n".join(lines) + "\n")
+    table = module.main(["--group", f"a={tmp_path}/a-s*.csv", "--reps", "100"])
+    assert "Seeds used: 3, 7;" in table
+    assert "| a | 2 (3, 7) | ∞ (not reached) | 1/2 |" in table  # 1600 and never: the median is ∞
+    with pytest.raises(SystemExit, match="no file matches"):
+        module.main(["--group", f"b={tmp_path}/none-*.csv"])
