@@ -12,7 +12,10 @@ with ĝ the subgoal in goal space. What this module leaves open is read three wa
 * the demo states :math:`\mathcal T_{kt}` the min runs over (``demo_set``): ``all`` of them; ``time``, those whose
   index j lies within ``window`` of the segment's start time kt (the paper's time-indexed constraint); ``ahead``,
   those from the one nearest φ(s_kt) to ``window`` indices after it (direction along the demo without a time lock:
-  an agent ahead of the demo is not pulled back);
+  an agent ahead of the demo is not pulled back); with a ``lead`` L > 0 (ours) the window starts L indices past
+  the nearest one, :math:`\mathcal T_{kt} = \{\min(j^* + L, T - 1), \dots, j^* + L + W\}`, so a subgoal at
+  the agent's own place, more than m steps from the demo L steps on, is penalized: the term then pulls the
+  manager along the demo where its critic does not tell subgoals apart;
 * the shortest-transition distance d_st (``distance``): ``psi``, the adjacency network's estimate
   :math:`\tilde d_{st}(a, b) = (k/\varepsilon_k)\lVert\psi(a) - \psi(b)\rVert` (HRAC), or ``table``, an exact
   distance between grid cells (BFS on the Maze, :func:`hrlfd.envs.maze.cell_distance_table`). A subgoal in a
@@ -47,7 +50,8 @@ class ReachabilityTerm(nn.Module):
         m: the reachability radius in steps; k: the manager's interval; epsilon: ε_k, the embedding radius of k
             steps (``psi`` only).
         demo_set: ``all`` | ``time`` | ``ahead``; window: the half-width (``time``) or length (``ahead``) of the
-            index window, in demo steps.
+            index window, in demo steps; lead: for ``ahead``, how many demo steps past the nearest one the window
+            starts (0: at it).
         distance: ``psi`` | ``table``; cell_table: for ``table``, the (H·W, H·W) distance between grid cells
             (row-major), goal-space points being rounded and clamped to the (H, W) grid ``grid_shape``;
             unreachable: for ``table``, an (H·W,) bool mask of the cells no subgoal can reach; they count as
@@ -65,6 +69,7 @@ class ReachabilityTerm(nn.Module):
         epsilon: float = 1.1,
         demo_set: str = "all",
         window: int = 20,
+        lead: int = 0,
         distance: str = "psi",
         cell_table: torch.Tensor | None = None,
         grid_shape: tuple[int, int] | None = None,
@@ -80,8 +85,8 @@ class ReachabilityTerm(nn.Module):
             raise ValueError(f"unknown distance {distance!r}; expected one of {', '.join(DISTANCES)}")
         if m <= 0 or k <= 0 or epsilon <= 0:
             raise ValueError(f"m, k and epsilon must be > 0, got {m}, {k}, {epsilon}")
-        if window < 0:
-            raise ValueError(f"window must be ≥ 0, got {window}")
+        if window < 0 or lead < 0:
+            raise ValueError(f"window and lead must be ≥ 0, got {window}, {lead}")
         if distance == "table" and (cell_table is None or grid_shape is None):
             raise ValueError("distance='table' needs cell_table and grid_shape")
         if demo_goals.ndim != 2 or len(demo_goals) == 0:
@@ -94,7 +99,7 @@ class ReachabilityTerm(nn.Module):
             )
         self.m, self.k, self.epsilon = float(m), float(k), float(epsilon)
         self.register_buffer("radius", None if radius is None else radius.float())
-        self.demo_set, self.window, self.distance = demo_set, int(window), distance
+        self.demo_set, self.window, self.lead, self.distance = demo_set, int(window), int(lead), distance
         self.grid_shape = grid_shape
         self.register_buffer("demo_goals", demo_goals.float())
         self.register_buffer("cell_table", None if cell_table is None else cell_table.float())
@@ -181,7 +186,8 @@ class ReachabilityTerm(nn.Module):
             centre = t.reshape(-1, 1).long().clamp(0, T - 1)
             return (j - centre).abs() <= self.window
         nearest = here_dist.argmin(-1, keepdim=True)  # j*(s): the demo state nearest φ(s)
-        return (j >= nearest) & (j <= nearest + self.window)
+        start = (nearest + self.lead).clamp(max=T - 1)
+        return (j >= start) & (j <= nearest + self.lead + self.window)
 
     def forward(
         self,

@@ -108,6 +108,34 @@ def test_ahead_reading_pulls_forward_not_back():
     torch.testing.assert_close(h[2], torch.tensor(10.0 - 1))  # too far ahead: 10 from (0, 15)
 
 
+def test_a_lead_starts_the_ahead_window_past_the_agent_and_clamps_at_the_demos_end():
+    demo = _line_demo()
+    term = ReachabilityTerm(demo, m=1.0, k=1.0, epsilon=1.0, demo_set="ahead", window=5, lead=4)
+    here = torch.tensor([[0.0, 10.0]] * 4 + [[0.0, 28.0]])  # the agent at demo index 10, then near the end
+    goal = torch.tensor([[0.0, 10.0], [0.0, 13.0], [0.0, 14.0], [0.0, 21.0], [0.0, 29.0]])
+    h = term(here, goal, _Identity())
+    torch.testing.assert_close(
+        h[0], torch.tensor(4.0 - 1)
+    )  # staying put: 4 steps from (0, 14), the window's start
+    torch.testing.assert_close(h[1], torch.tensor(0.0))  # 1 step = m from the window's start: free
+    assert h[2] == 0  # at index 10 + L
+    torch.testing.assert_close(h[3], torch.tensor(2.0 - 1))  # past the window's end (0, 19)
+    assert h[4] == 0  # near the end the window is the demo's last state
+    at_zero = ReachabilityTerm(demo, m=1.0, k=1.0, epsilon=1.0, demo_set="ahead", window=5)
+    assert at_zero(here[:1], goal[:1], _Identity())[0] == 0  # lead 0: staying put is free
+    with pytest.raises(ValueError, match="window and lead must be ≥ 0"):
+        ReachabilityTerm(demo, m=1.0, k=1.0, demo_set="ahead", lead=-1)
+
+
+def test_reach_lead_needs_the_ahead_reading():
+    from hrlfd.errors import HrlfdError
+    from hrlfd.registry import build_config
+
+    with pytest.raises(HrlfdError, match="reach_lead=5 needs reach_demo=ahead"):
+        build_config("maze", ["reach_lead=5", "reach_demo=all"])
+    assert build_config("maze", ["reach_lead=5"]).reach_lead == 5
+
+
 def test_reachability_rejects_bad_readings():
     demo = _line_demo(3)
     with pytest.raises(ValueError, match="demo_set"):

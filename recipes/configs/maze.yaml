@@ -74,6 +74,7 @@ warmup_transitions: 5000
 reach_form: actor
 reach_demo: ahead
 reach_window: 200
+reach_lead: 0  # the window starts at the demo state nearest the agent
 reach_distance: bfs
 reach_until_frames: 300000
 reach_walls_unreachable: false

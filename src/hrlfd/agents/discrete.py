@@ -130,6 +130,7 @@ def make_reachability(cfg, demo) -> ReachabilityTerm | None:
         epsilon=cfg.epsilon,
         demo_set=cfg.reach_demo,
         window=cfg.reach_window,
+        lead=cfg.reach_lead,
         distance="table" if bfs else "psi",
         cell_table=table,
         grid_shape=MAZE_SHAPE,

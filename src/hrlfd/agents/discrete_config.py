@@ -49,6 +49,9 @@ class DiscreteConfig(AgentConfig):
         choices=("all", "time", "ahead"),
     )
     reach_window: int = knob(_, "W, in demo steps", "non_negative")
+    reach_lead: int = knob(
+        _, "ahead: the window starts L demo steps past the nearest one (ours; 0: at it)", "non_negative"
+    )
     reach_distance: str = knob(_, "d: psi, ψ's estimate | bfs, exact on the grid", choices=("psi", "bfs"))
     reach_until_frames: int = knob(
         _, "> 0: η₁ drops to 0 from this frame on (ours; 0: throughout, the paper)", "non_negative"
@@ -89,6 +92,10 @@ class DiscreteConfig(AgentConfig):
         validate_common(self, LOGGERS, DEVICES)
         require(self.man_noise is not None, "man_noise must be set")
         require(self.warmup_transitions <= self.man_buffer, "warmup_transitions cannot exceed man_buffer")
+        require(
+            self.reach_lead == 0 or self.reach_demo == "ahead",
+            f"reach_lead={self.reach_lead} needs reach_demo=ahead (it shifts that window)",
+        )
         require(
             self.reach_goal_radius == "m" or self.reach_distance == "bfs",
             "reach_goal_radius=half_gap needs reach_distance=bfs (the gap in exact steps)",
