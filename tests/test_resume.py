@@ -295,6 +295,35 @@ def test_wandb_resumes_the_same_run_id(tmp_path, stopped):
     assert all(life["torch"] == torch.__version__ and life["hrlfd"] for life in info["lives"])
 
 
+def test_a_run_saved_before_a_key_existed_resumes_and_evaluates_with_its_earlier_behaviour(tmp_path, stopped):
+    """A key added since (``hrlfd.config.ADDED_KEYS``) is filled with the value of the code before it; the resumed
+    run then logs what the run would have logged had it never stopped."""
+    import shutil
+
+    from omegaconf import OmegaConf
+
+    from hrlfd.config import ADDED_KEYS
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(stopped, run_dir)
+    added = [k for k in ("reach_goal_radius", "reach_lead") if k in ADDED_KEYS]
+    assert added == ["reach_goal_radius", "reach_lead"]
+    saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
+    assert all(saved[k] == ADDED_KEYS[k] for k in added)  # the stopped run used the earlier behaviour
+    OmegaConf.save({k: v for k, v in saved.items() if k not in added}, run_dir / "config.yaml")
+    state_file = ckpt.checkpoint_path(run_dir) / "state.pt"
+    state = ckpt.load_state(state_file)
+    for k in added:
+        del state["config"][k]
+    torch.save(state, state_file)
+    assert main(["eval", str(run_dir), "--episodes", "2"]) == 0
+    assert main(["train", "--resume", str(run_dir)]) == 0
+    reference = tmp_path / "ref"
+    shutil.copytree(stopped, reference)
+    assert main(["train", "--resume", str(reference)]) == 0
+    assert rows(run_dir) == rows(reference)
+
+
 def test_multiprocess_collector_run_resumes_without_gaps(tmp_path, reference):
     """With worker processes the in-flight episodes restart on resume (not bit-exact), but no row is lost or
     doubled, the rows written before the stop stay as they were, every later row logs what the uninterrupted

@@ -40,12 +40,13 @@ def _kv(items: list[str]) -> dict[str, str]:
 def resume_training(run_dir: Path, frames: str | int | None = None) -> Path:
     """Continue the run in ``run_dir`` from its latest checkpoint with its saved config (``hrlfd train --resume``);
     ``frames`` runs it on to that many frames (a finished run is extended; fewer than the run's is an error). A run
-    saved by an earlier version (its config lacks a key of this one) is refused."""
-    from hrlfd.config import require_saved_keys
+    saved by an earlier version gets the keys added since (:data:`hrlfd.config.ADDED_KEYS`) with their earlier
+    behaviour; one that lacks any other key of this version is refused."""
+    from hrlfd.config import upgrade_saved_config
     from hrlfd.run.directory import load_config
 
     saved = load_config(run_dir)
-    require_saved_keys(recipe_schema(saved.get("recipe", "")), saved, run_dir)
+    saved = upgrade_saved_config(recipe_schema(saved.get("recipe", "")), saved, run_dir)
     saved["run_dir"] = str(run_dir)
     old_frames = saved.get("frames")
     if frames is not None:

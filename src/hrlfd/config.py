@@ -153,15 +153,29 @@ def apply_algo_preset(cfg: Any) -> None:
             setattr(cfg, key, value)
 
 
-def require_saved_keys(schema: type, saved: dict[str, Any], run_dir: str | Path) -> None:
-    """Refuse, in one line, a run whose saved config lacks keys of ``schema``: it was saved by an earlier version
-    of hrlfd, whose defaults for those keys are not known here, so it cannot be resumed or rebuilt."""
-    missing = [f.name for f in dataclasses.fields(schema) if f.init and f.name not in saved]
+#: Keys added after runs were saved without them, each with the value that reproduces the code from before it
+#: (the earlier behaviour, which need not be today's default): a saved config that lacks one is read with it.
+ADDED_KEYS: dict[str, Any] = {
+    "reach_goal_radius": "m",
+    "reach_lead": 0,
+    "compile": False,
+    "cudagraphs": False,
+}
+
+
+def upgrade_saved_config(schema: type, saved: dict[str, Any], run_dir: str | Path) -> dict[str, Any]:
+    """``saved`` with the keys of :data:`ADDED_KEYS` that ``schema`` has and ``saved`` lacks filled in; a config
+    that lacks any other key of ``schema`` is refused in one line: it was saved by an earlier version of hrlfd
+    whose behaviour for that key is not known here, so the run cannot be resumed or rebuilt."""
+    names = [f.name for f in dataclasses.fields(schema) if f.init]
+    filled = {**{k: ADDED_KEYS[k] for k in names if k in ADDED_KEYS and k not in saved}, **saved}
+    missing = [n for n in names if n not in filled]
     if missing:
         raise HrlfdError(
             f"run '{run_dir}' was saved by an earlier version of hrlfd (its config lacks "
             f"{', '.join(missing[:5])}{', …' if len(missing) > 5 else ''}): it cannot be resumed or evaluated"
         )
+    return filled
 
 
 def require(cond: bool, message: str) -> None:

@@ -81,16 +81,16 @@ def load_run_agent(recipe, run_dir, device="cpu"):
     from pathlib import Path
 
     from hrlfd.checkpoint import STATE_FILE, checkpoint_path, load_state
-    from hrlfd.config import require_saved_keys
+    from hrlfd.config import upgrade_saved_config
     from hrlfd.errors import HrlfdError
 
     path = checkpoint_path(Path(run_dir))
     if path is None:
         raise HrlfdError(f"'{run_dir}' has no checkpoint")
     state = load_state(path / STATE_FILE, map_location=device)
-    require_saved_keys(recipe.Config, state["config"], run_dir)
+    saved = upgrade_saved_config(recipe.Config, state["config"], run_dir)
     fields = {f.name for f in dataclasses.fields(recipe.Config)}
-    cfg = recipe.Config(**{k: v for k, v in state["config"].items() if k in fields})
+    cfg = recipe.Config(**{k: v for k, v in saved.items() if k in fields})
     policy_state = state["modules"]["policy"]
     make_run_agent = getattr(recipe, "make_run_agent", None)  # a family whose policy depends on the run
     if make_run_agent is None:
