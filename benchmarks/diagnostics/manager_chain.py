@@ -11,10 +11,12 @@ that ends its k steps at the free cell nearest the subgoal) until it reaches the
 how many free cells x have d(x, π_h(x)) ≤ 1 (the manager proposes to stay), where the chain stalls, and, to check
 the idealization against the real agent, an evaluation of the checkpoint (the recipe's 50 episodes and seed) with
 the cell its episodes visit most in their second half; with ``--training-gate`` also an evaluation under the
-training-time gate (the manager's noise and HRAC's adjacency filter). Asserts nothing. Figures:
+training-time gate (the manager's noise and HRAC's adjacency filter); with ``--critic`` also, where the chain
+stalls at x, the manager's critic Q₁(x, g) at π_h(x) and at the cells 0, 2, 4, … 10 steps further along a
+shortest route to G (does the critic tell progress from staying?). Asserts nothing. Figures:
 ``docs/results/maze_screen/manager_chain.md``.
 
-    python benchmarks/diagnostics/manager_chain.py RUN_DIR [RUN_DIR ...] [--training-gate]
+    python benchmarks/diagnostics/manager_chain.py RUN_DIR [RUN_DIR ...] [--training-gate] [--critic]
 """
 
 from __future__ import annotations
@@ -66,14 +68,40 @@ def manager_chain(manager, k: int) -> tuple[int, float, list[tuple[int, int]]]:
     return stays, mean_reach, chain
 
 
+def critic_along_route(recipe, cfg, agent, run: Path, cell: tuple[int, int]) -> str:
+    """Q₁(x, g) of the run's manager critic at x = ``cell``, for g = π_h(x) and the cells 0, 2, … 10 steps
+    further along the demo planner's shortest route to G."""
+    from hrlfd.checkpoint import STATE_FILE, checkpoint_path, load_state
+    from hrlfd.data.maze_demos import _BfsPlanner
+
+    state = load_state(checkpoint_path(run) / STATE_FILE)
+    demo = recipe.load_task_demo(cfg.demo) if cfg.demo else None
+    losses = recipe.make_losses(cfg, agent, demo, torch.device("cpu"))
+    losses.manager.load_state_dict(state["modules"]["manager_loss"])
+    critic = losses.manager.critics[0]
+    x = torch.tensor([cell], dtype=torch.float32)
+    route = _BfsPlanner(MAZE_GOAL).route(cell)
+    with torch.no_grad():
+        proposal = agent.manager(TensorDict({"observation": x}, [1]))["action"]
+        parts = [f"π_h(x) = ({proposal[0, 0]:.2f}, {proposal[0, 1]:.2f}): {critic(x, proposal).item():.3f}"]
+        for ahead in range(0, 11, 2):
+            g = torch.tensor([route[min(ahead, len(route) - 1)]], dtype=torch.float32)
+            parts.append(
+                f"{ahead} ahead {tuple(route[min(ahead, len(route) - 1)])}: {critic(x, g).item():.3f}"
+            )
+    return "Q₁ " + "; ".join(parts)
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", type=Path)
     p.add_argument("--training-gate", action="store_true", help="also evaluate with the training-time gate")
+    p.add_argument("--critic", action="store_true", help="Q₁ at the stall cell along the route to G")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     recipe = recipe_module("maze")
     to_goal = bfs_distances()
+    critic_lines: list[str] = []
     gate = " training gate: reward, success |" if a.training_gate else ""
     print(
         "| run | last logged eval | manager stays (of 126 cells) | mean d(x, π_h(x)) | chain from the start | checkpoint's eval:"
@@ -107,6 +135,12 @@ def main(argv: list[str] | None = None) -> None:
             noisy = evaluate(env, agent.policy, recipe.eval_steps(cfg))
             row += f" {noisy.reward:.2f}, {noisy.success:.2f} |"
         print(row)
+        if a.critic and end != MAZE_GOAL:
+            critic_lines.append(
+                f"{run.name}, stalled at {end}: " + critic_along_route(recipe, cfg, agent, run, end)
+            )
+    for line in critic_lines:
+        print(line)
 
 
 if __name__ == "__main__":
