@@ -27,3 +27,7 @@ forger: [algo=forger, demo=maze_q4, forger_pretrain_updates=1000, forger_decay_e
 rbrs_forger: [algo=forger, demo=maze_q4, eta_adjacency=20, eta_reachability=20, shaping=1, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
 # the same with a floor under the demo share: the demo buffer is kept at a tenth of every batch (ours)
 rbrs_forger_keep10: [algo=forger, demo=maze_q4, eta_adjacency=20, eta_reachability=20, shaping=1, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.1, forger_bc=1.0]
+# the reachability window started 5 demo steps past the agent's nearest (reach_lead, ours): staying put is
+# penalized where the demo moves on (docs/results/maze_screen/manager_chain.md), under ForgER's replay and alone
+rbrs_forger_lead5: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
+default_lead5: [reach_lead=5]
