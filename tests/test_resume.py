@@ -295,7 +295,9 @@ def test_wandb_resumes_the_same_run_id(tmp_path, stopped):
     assert all(life["torch"] == torch.__version__ and life["hrlfd"] for life in info["lives"])
 
 
-def test_a_run_saved_before_a_key_existed_resumes_and_evaluates_with_its_earlier_behaviour(tmp_path, stopped):
+def test_a_run_saved_before_a_key_existed_resumes_and_evaluates_with_its_earlier_behaviour(
+    tmp_path, stopped, reference
+):
     """A key added since (``hrlfd.config.ADDED_KEYS``) is filled with the value of the code before it; the resumed
     run then logs what the run would have logged had it never stopped."""
     import shutil
@@ -318,10 +320,7 @@ def test_a_run_saved_before_a_key_existed_resumes_and_evaluates_with_its_earlier
     torch.save(state, state_file)
     assert main(["eval", str(run_dir), "--episodes", "2"]) == 0
     assert main(["train", "--resume", str(run_dir)]) == 0
-    reference = tmp_path / "ref"
-    shutil.copytree(stopped, reference)
-    assert main(["train", "--resume", str(reference)]) == 0
-    assert rows(run_dir) == rows(reference)
+    assert rows(run_dir) == rows(reference)  # as if it had never stopped
 
 
 def test_multiprocess_collector_run_resumes_without_gaps(tmp_path, reference):
