@@ -6,36 +6,25 @@ noise from eager's random stream (``hrlfd.run.compiled``), so they differ from e
 fused arithmetic. The first compiled run of a machine also fills inductor's cache. Figures:
 ``docs/results/micro_benchmarks.md``.
 
-    python benchmarks/compiled_run_equality.py [--device cpu|cuda] [--frames 400] [key=value ...]
+    python benchmarks/compiled_run_equality.py [--device cpu|cuda] [--frames 1000] [key=value ...]
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import math
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-#: A small run: two evaluations, updates from frame 100 on (the suite's tiny Ant config).
-SMALL = [
+#: The recipe's networks and batches, updates from frame 200 on, two short evaluations, no checkpoints.
+SHORT = [
     "algo=hrac",
     "demo=null",
-    "num_envs=2",
-    "rollout_len=50",
-    "max_steps=60",
-    "hidden=32",
+    "learning_starts=200",
     "eval_episodes=2",
-    "learning_starts=100",
-    "ctrl_batch=16",
-    "man_batch=16",
-    "ctrl_buffer=1000",
-    "man_buffer=100",
-    "adj_retrain_frames=200",
-    "adj_epochs=1",
     "checkpoint_every=0",
     "logger=csv",
     "progress=false",
@@ -45,7 +34,7 @@ COLUMNS = ("loss_controller_critic", "loss_controller_actor", "loss_manager_crit
 
 def run(out: Path, device: str, frames: int, extra: list[str]) -> tuple[float, list[dict[str, str]]]:
     hrlfd = Path(sys.executable).with_name("hrlfd")
-    argv = [str(hrlfd), "train", "ant_maze", *SMALL, f"frames={frames}", f"eval_every={frames // 2}"]
+    argv = [str(hrlfd), "train", "ant_maze", *SHORT, f"frames={frames}", f"eval_every={frames // 2}"]
     argv += [f"device={device}", *extra, f"run_dir={out}"]
     t0 = time.perf_counter()
     subprocess.run(argv, check=True, capture_output=True)
@@ -53,23 +42,25 @@ def run(out: Path, device: str, frames: int, extra: list[str]) -> tuple[float, l
         return time.perf_counter() - t0, list(csv.DictReader(f))
 
 
-def largest_gap(a: list[dict[str, str]], b: list[dict[str, str]]) -> float:
-    """The largest relative difference over the logged columns of two runs' rows (inf if their frames differ)."""
+def gaps(a: list[dict[str, str]], b: list[dict[str, str]]) -> list[tuple[str, float]]:
+    """Per evaluation (frames), the largest relative difference over the logged columns of two runs' rows."""
     if [r["frames"] for r in a] != [r["frames"] for r in b]:
-        return math.inf
-    gaps = [
-        abs(float(x[c]) - float(y[c])) / max(abs(float(x[c])), 1e-12)
-        for x, y in zip(a, b)
-        for c in COLUMNS
-        if x.get(c) and y.get(c)
-    ]
-    return max(gaps, default=0.0)
+        raise SystemExit("compiled_run_equality: the runs logged different frames")
+    out = []
+    for x, y in zip(a, b):
+        rel = [
+            abs(float(x[c]) - float(y[c])) / max(abs(float(x[c])), 1e-12)
+            for c in COLUMNS
+            if x.get(c) and y.get(c)
+        ]
+        out.append((x["frames"], max(rel, default=0.0)))
+    return out
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--device", default="cpu")
-    p.add_argument("--frames", type=int, default=400)
+    p.add_argument("--frames", type=int, default=1000)
     p.add_argument("overrides", nargs="*")
     a = p.parse_args()
     modes = {"eager": [], "compile": ["compile=true"]}
@@ -83,7 +74,8 @@ def main() -> None:
     print(f"ant_maze, {a.frames} frames, device={a.device}, {' '.join(a.overrides) or 'no overrides'}")
     eager = results["eager"][1]
     for name, (wall, rows) in results.items():
-        print(f"{name:10s} {wall:7.1f} s   largest relative gap to eager: {largest_gap(eager, rows):.2e}")
+        per_eval = "  ".join(f"{f}: {g:.1e}" for f, g in gaps(eager, rows))
+        print(f"{name:10s} {wall:7.1f} s   largest relative gap to eager at each evaluation: {per_eval}")
 
 
 if __name__ == "__main__":
