@@ -71,5 +71,6 @@ def test_the_code_summary_names_one_version_or_warns_of_several(tmp_path):
     broken.mkdir()
     (broken / "run.json").write_text("{not json")
     assert provenance.recorded_code(broken) == ["unrecorded"]
+    assert provenance.code_summary([]) == ("Code: no runs yet.", {})
     line, _ = provenance.code_summary([*same, ("broken", broken)])
     assert line.startswith("Code: the runs are on 2 versions, compare with care")

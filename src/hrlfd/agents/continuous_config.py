@@ -63,7 +63,7 @@ class ContinuousConfig(AgentConfig):
         _, "torch.compile both levels' TD3 losses (inductor; timings: docs/results/micro_benchmarks.md)"
     )
     cudagraphs: bool = knob(
-        _, "on CUDA: the compiled losses' forward and backward replayed as CUDA graphs (mode reduce-overhead)"
+        _, "on CUDA: compiled (implies compile) and replayed as CUDA graphs, mode reduce-overhead"
     )
     ctrl_lr_actor: float = knob(_, "controller actor's learning rate", "positive")
     ctrl_lr_critic: float = knob(_, "controller critics' learning rate", "positive")

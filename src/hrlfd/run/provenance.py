@@ -89,6 +89,8 @@ def code_summary(runs: Iterable[tuple[str, Path]]) -> tuple[str, dict[str, list[
         for label in dict.fromkeys(recorded_code(run_dir)):
             by_code.setdefault(label, []).append(name)
     parts = [f"{label} ({len(n)} run{'s' * (len(n) != 1)})" for label, n in sorted(by_code.items())]
+    if not by_code:
+        return "Code: no runs yet.", by_code
     if len(by_code) == 1:
         return f"Code: every run on {parts[0]}.", by_code
     return f"Code: the runs are on {len(by_code)} versions, compare with care: {', '.join(parts)}.", by_code
