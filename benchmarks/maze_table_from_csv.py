@@ -4,10 +4,12 @@ Each ``--group "LABEL=GLOB"`` is one row of the table: the files GLOB matches (r
 ``**`` allowed), one per seed, the seed read from ``-s<N>`` in the file's name. The numbers are those of
 ``maze_compare.py`` (frames to 5.5: median with unreached = ∞, IQM with unreached = the run's last frame, both
 IQMs with rliable's 95 % stratified-bootstrap intervals; the worst seed's stability; the final steps to goal;
-frames per second). Prints the table, and writes it to ``--out`` when given.
+frames per second). ``--common-seeds`` keeps only the seeds every group has, so that groups with unfinished
+seeds are compared on the same ones. Prints the table, and writes it to ``--out`` when given.
 
     python benchmarks/maze_table_from_csv.py --group "hrac=docs/results/maze_until/heldout2/hrac-s*.csv" \\
-        --group "rbrs_forger=docs/results/maze_heldout/rbrs_forger-s*.csv" [--until 500000] [--out table.md]
+        --group "rbrs_forger=docs/results/maze_heldout/rbrs_forger-s*.csv" [--common-seeds] [--until 500000] \\
+        [--out table.md]
 """
 
 from __future__ import annotations
@@ -50,14 +52,22 @@ def main(argv: list[str] | None = None) -> str:
     p.add_argument("--until", type=int, default=None, help="the evaluations up to this many frames")
     p.add_argument("--stable-until", type=int, default=500_000)
     p.add_argument("--reps", type=int, default=2000)
+    p.add_argument("--common-seeds", action="store_true", help="only the seeds every group has (paired)")
     p.add_argument("--out", type=Path, default=None)
     a = p.parse_args(argv)
-    lines, used = [], set()
+    groups = {}
     for item in a.group:
         label, sep, pattern = item.partition("=")
         if not sep or not label or not pattern:
             p.error(f"--group wants LABEL=GLOB, got {item!r}")
-        runs = group_rows(pattern, a.until)
+        groups[label] = group_rows(pattern, a.until)
+    if a.common_seeds:
+        common = set.intersection(*(set(runs) for runs in groups.values()))
+        if not common:
+            raise SystemExit("maze_table_from_csv: the groups share no seed")
+        groups = {label: {s: r for s, r in runs.items() if s in common} for label, runs in groups.items()}
+    lines, used = [], set()
+    for label, runs in groups.items():
         used |= set(runs)
         s = mc.summarize_config(runs, a.reps, 0, a.stable_until)
         lines.append(mc.table_row(label, s, "–"))

@@ -210,5 +210,10 @@ def test_the_table_from_csv_files_reads_seeds_from_the_names_and_refuses_an_empt
     table = module.main(["--group", f"a={tmp_path}/a-s*.csv", "--reps", "100"])
     assert "Seeds used: 3, 7;" in table
     assert "| a | 2 (3, 7) | ∞ (not reached) | 1/2 |" in table  # 1600 and never: the median is ∞
+    (tmp_path / "b-s3.csv").write_text((tmp_path / "a-s3.csv").read_text())
+    paired = module.main(
+        ["--group", f"a={tmp_path}/a-s*.csv", "--group", f"b={tmp_path}/b-s*.csv", "--common-seeds"]
+    )
+    assert "| a | 1 (3) | 1.6k | 1/1 |" in paired and "| b | 1 (3) | 1.6k | 1/1 |" in paired
     with pytest.raises(SystemExit, match="no file matches"):
         module.main(["--group", f"b={tmp_path}/none-*.csv"])
