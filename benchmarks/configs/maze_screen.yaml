@@ -31,3 +31,7 @@ rbrs_forger_keep10: [algo=forger, demo=maze_q4, eta_adjacency=20, eta_reachabili
 # penalized where the demo moves on (docs/results/maze_screen/manager_chain.md), under ForgER's replay and alone
 rbrs_forger_lead5: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
 default_lead5: [reach_lead=5]
+# ForgER's replay under rbrs with the hinge off from 150k frames on: on the held-out seeds 15–19 `rbrs_forger`'s
+# evaluations were ≥ 5.0 in 52 of 100 from 110k to 300k and in 99 of 100 after its hinge went off at 300k
+# (docs/results/maze_forger_heldout/), so the earlier switch is screened here, on the tuning seeds
+rbrs_forger_until150: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_until_frames=150000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
