@@ -96,6 +96,24 @@ def test_cudagraphs_without_cuda_is_refused_in_one_line(capsys):
     assert err == ["hrlfd: error: cudagraphs=true needs a CUDA device; device=cpu has none"]
 
 
+@pytest.mark.skipif(torch.cuda.is_available(), reason="device=auto finds a GPU here")
+def test_cudagraphs_with_device_auto_and_no_gpu_is_refused_before_the_run_dir(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    argv = [
+        "train",
+        "ant_maze",
+        "algo=hrac",
+        "demo=null",
+        "device=auto",
+        "cudagraphs=true",
+        f"run_dir={run_dir}",
+    ]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["hrlfd: error: cudagraphs=true needs a CUDA device; device=auto resolved to cpu"]
+    assert not run_dir.exists()
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 def test_a_cuda_graph_run_gives_the_eager_runs_numbers(tmp_path):
     import csv

@@ -48,12 +48,15 @@ def launch(recipe_cls: type[Recipe], cfg: Any, resume: bool, load_demo, demo_sou
     scratch if it was killed before the first one); a finished run is extended when ``cfg.frames`` asks for more.
     """
     from hrlfd.data.demo import save_demo
+    from hrlfd.errors import HrlfdError
     from hrlfd.run.directory import create_run_dir, resolve_device, run_info, save_config, seed_everything
     from hrlfd.run.lock import RunLock
     from hrlfd.run.provenance import life_record
 
     torch.set_num_threads(cfg.threads)
     device = resolve_device(cfg.device)
+    if getattr(cfg, "cudagraphs", False) and device.type != "cuda":  # device=auto found no GPU
+        raise HrlfdError(f"cudagraphs=true needs a CUDA device; device={cfg.device} resolved to {device}")
     if resume:
         run_dir = Path(cfg.run_dir)
         demo = load_demo(run_dir / "demo.pt") if (run_dir / "demo.pt").is_file() else None
