@@ -11,7 +11,10 @@
 # last checkpoint. A run whose rows are published (docs/results/ant/<name>-1M.csv in the worktree) is skipped too,
 # so a new machine restarts only the runs that never finished. CORE picks the CPU core (default 1); RUNS_DIR the folder of the run directories, relative to the
 # worktree (default runs/). Where a work tree is re-laid from its tracked and non-ignored files only, name a folder
-# that .gitignore does not match (e.g. RUNS_DIR=ant_runs), or the checkpoints do not carry over.
+# that .gitignore does not match (e.g. RUNS_DIR=ant_runs), or the checkpoints do not carry over. A re-laying that
+# also drops large files keeps metrics.csv but not the checkpoint: the resume then stops with one line saying the
+# checkpoint is incomplete; keep the rows (docs/results/ant/<name>-<commit>-partial.csv), move the directory aside
+# and run this script again to start that run from frame 0.
 set -uo pipefail
 wt=$(cd "${1:?usage: long_ant_runs.sh WORKTREE}" && pwd)
 core=${CORE:-1}

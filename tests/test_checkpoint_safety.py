@@ -152,6 +152,57 @@ def test_an_older_format_and_a_broken_file_are_one_line_each(tmp_path, maze_run)
         ckpt.load_checkpoint(run_dir)
 
 
+# ---------------------------------------------------------------------------------------------- incomplete
+def _resume_refused(capsys, run_dir: Path) -> str:
+    """``train --resume`` of ``run_dir`` fails with one line and leaves its ``metrics.csv`` as it was."""
+    rows = (run_dir / "metrics.csv").read_bytes()
+    assert rows.count(b"\n") > 1
+    err = _one_line(capsys, main(["train", "--resume", str(run_dir)]))
+    assert "is incomplete" in err and "cannot resume" in err, err
+    assert (run_dir / "metrics.csv").read_bytes() == rows
+    assert not (run_dir / "checkpoint.tmp").exists()
+    return err
+
+
+def test_a_checkpoint_without_its_state_is_refused_not_restarted(tmp_path, capsys, maze_run):
+    """A ``checkpoint/`` whose ``state.pt`` was lost: before, ``--resume`` started again from frame 0 and
+    rewrote ``metrics.csv``; the rows are the run's record and stay."""
+    run_dir = tmp_path / "run"
+    shutil.copytree(maze_run, run_dir, ignore=shutil.ignore_patterns("run.lock"))
+    _state_file(run_dir).unlink()
+    err = _resume_refused(capsys, run_dir)
+    assert f"checkpoint '{run_dir / 'checkpoint'}' is incomplete (state.pt is missing)" in err, err
+
+
+@pytest.mark.parametrize("loss", ["missing", "short"])
+def test_a_replay_buffer_with_lost_data_is_refused(tmp_path, capsys, maze_run, loss):
+    """A copy that dropped large files (or a full disk) leaves a buffer whose memmaps do not match its
+    ``meta.json``; TorchRL would fail deep inside ``loads`` or read garbage."""
+    run_dir = tmp_path / "run"
+    shutil.copytree(maze_run, run_dir, ignore=shutil.ignore_patterns("run.lock"))
+    storage = _buffer_dir(run_dir) / "storage"
+    file = max(storage.rglob("*.memmap"), key=lambda f: f.stat().st_size)
+    size = file.stat().st_size
+    if loss == "missing":
+        file.unlink()
+        what = "is missing"
+    else:
+        with open(file, "r+b") as f:
+            f.truncate(size - 1)
+        what = f"holds {size - 1} of its {size} bytes"
+    err = _resume_refused(capsys, run_dir)
+    assert f"({file.relative_to(run_dir / 'checkpoint')} {what})" in err, err
+
+
+def test_a_complete_buffer_passes_the_size_check(maze_run):
+    """The sizes the check expects are the ones TorchRL writes (shape × dtype size, every field)."""
+    path = maze_run / "checkpoint"
+    for name, full in ckpt.load_state(path / ckpt.STATE_FILE)["buffers"].items():
+        if full:
+            ckpt._check_buffer_dir(path, name)
+            assert any((path / name).rglob("*.memmap"))
+
+
 def test_a_state_that_is_not_plain_is_not_written(tmp_path):
     with pytest.raises(TypeError, match=r"state\['means'\]\['x'\]: numpy.float64"):
         ckpt.save_checkpoint(tmp_path, {"means": {"x": np.float64(1.0)}})

@@ -18,10 +18,16 @@ and scalars (the NumPy RNG state, the envs' MuJoCo state) and TensorDicts (the c
 A ``state.pt`` that would unpickle any other global (an older format, or a file made to run code: a shared run
 directory is untrusted input) is refused with one :class:`~hrlfd.errors.HrlfdError` line; so is a replay-buffer
 directory holding a file that TorchRL would unpickle (see :func:`_check_buffer_dir`).
+
+A checkpoint whose files were lost (a directory copied without its large files, a ``state.pt`` deleted) is
+refused too, before anything is read: :func:`load_checkpoint` raises one line naming the missing or short file
+rather than let a resume start again from frame 0 and rewrite the run's ``metrics.csv``.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import pickle
 import random
@@ -331,7 +337,7 @@ def _check_buffer_dir(path: Path, name: str) -> None:
     """
     root = path / name
     if not root.is_dir():
-        raise HrlfdError(f"checkpoint '{path}' cannot be read (no replay buffer {name}/)")
+        raise _incomplete(path, f"its replay buffer {name}/ is missing")
     for file in sorted(root.rglob("*")):
         if file.is_dir() or file.suffix in (".json", ".memmap"):
             continue
@@ -351,6 +357,39 @@ def _check_buffer_dir(path: Path, name: str) -> None:
             f"checkpoint '{path}' is not a plain-tensor checkpoint (refusing to unpickle {rel}): "
             "a replay buffer holds only JSON metadata and memmap data"
         )
+    _check_memmap_sizes(path, root)
+
+
+def _check_memmap_sizes(path: Path, root: Path) -> None:
+    """Refuse a buffer directory whose ``*.memmap`` files are missing or shorter than their TensorDict
+    ``meta.json`` says (shape × dtype size): a copy that dropped large files, or a disk that filled up."""
+    for meta in sorted(root.rglob("meta.json")):
+        try:
+            entries = json.loads(meta.read_text())
+        except (OSError, ValueError):
+            raise HrlfdError(f"checkpoint '{path}' cannot be read ({meta.relative_to(path)})") from None
+        for key, spec in entries.items() if isinstance(entries, dict) else ():
+            if not (isinstance(spec, dict) and "shape" in spec and "dtype" in spec):
+                continue
+            dtype = getattr(torch, str(spec["dtype"]).removeprefix("torch."), None)
+            if not isinstance(dtype, torch.dtype):
+                raise HrlfdError(f"checkpoint '{path}' cannot be read ({meta.relative_to(path)}: {key})")
+            need = math.prod(int(n) for n in spec["shape"]) * dtype.itemsize
+            file = meta.parent / f"{key}.memmap"
+            if need == 0:
+                continue
+            rel = file.relative_to(path)
+            if not file.is_file():
+                raise _incomplete(path, f"{rel} is missing")
+            if (have := file.stat().st_size) < need:
+                raise _incomplete(path, f"{rel} holds {have} of its {need} bytes")
+
+
+def _incomplete(path: Path, what: str) -> HrlfdError:
+    return HrlfdError(
+        f"checkpoint '{path}' is incomplete ({what}): the run cannot resume from it; its metrics.csv is kept, "
+        "start a new run to train again"
+    )
 
 
 def load_checkpoint(
@@ -365,6 +404,9 @@ def load_checkpoint(
     """
     path = checkpoint_path(run_dir)
     if path is None:
+        for name in (CHECKPOINT, f"{CHECKPOINT}.old"):
+            if (Path(run_dir) / name).is_dir():  # our writer never leaves one without state.pt
+                raise _incomplete(Path(run_dir) / name, f"{STATE_FILE} is missing")
         return None
     state = load_state(path / STATE_FILE, map_location=map_location)
     for name in buffers or {}:
