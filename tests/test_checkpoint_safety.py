@@ -172,6 +172,8 @@ def test_a_checkpoint_without_its_state_is_refused_not_restarted(tmp_path, capsy
     _state_file(run_dir).unlink()
     err = _resume_refused(capsys, run_dir)
     assert f"checkpoint '{run_dir / 'checkpoint'}' is incomplete (state.pt is missing)" in err, err
+    for argv in (["eval", str(run_dir), "--episodes", "1"], ["demo", "extract", str(run_dir), "episodes=1"]):
+        assert "is incomplete (state.pt is missing)" in _one_line(capsys, main(argv))
 
 
 @pytest.mark.parametrize("loss", ["missing", "short"])

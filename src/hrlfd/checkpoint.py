@@ -275,6 +275,14 @@ def checkpoint_path(run_dir: Path) -> Path | None:
     return None
 
 
+def refuse_lost_state(run_dir: Path) -> None:
+    """Raise when ``run_dir`` has a checkpoint directory but no complete one: :func:`save_checkpoint` never leaves
+    ``checkpoint/`` (or ``checkpoint.old/`` without ``checkpoint/``) without ``state.pt``, so its files were lost."""
+    for name in (CHECKPOINT, f"{CHECKPOINT}.old"):
+        if (Path(run_dir) / name).is_dir():
+            raise _incomplete(Path(run_dir) / name, f"{STATE_FILE} is missing")
+
+
 def _refused_global(e: pickle.UnpicklingError) -> str | None:
     """The global a ``weights_only`` (or :class:`_NoGlobalsUnpickler`) load refused, named in its message."""
     found = re.search(r"GLOBAL ([\w.]+)", str(e))
@@ -404,9 +412,7 @@ def load_checkpoint(
     """
     path = checkpoint_path(run_dir)
     if path is None:
-        for name in (CHECKPOINT, f"{CHECKPOINT}.old"):
-            if (Path(run_dir) / name).is_dir():  # our writer never leaves one without state.pt
-                raise _incomplete(Path(run_dir) / name, f"{STATE_FILE} is missing")
+        refuse_lost_state(run_dir)
         return None
     state = load_state(path / STATE_FILE, map_location=map_location)
     for name in buffers or {}:
