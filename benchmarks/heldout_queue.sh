@@ -9,7 +9,10 @@
 # A finished trial is not rerun and an unfinished one resumes from its checkpoint (maze_compare's --out is shared);
 # a trial whose rows are published (docs/results/maze_heldout/<config>-s<seed>.csv in the worktree) is skipped,
 # so a new machine runs only what was never finished. CORE picks the core (default 0); SEEDS and CONFIGS the
-# order (defaults below); OUT (the second argument) is relative to the worktree, a folder .gitignore does not match.
+# order (defaults below); OUT (the second argument) is relative to the worktree. The trials' run directories sit
+# in OUT/runs/, which .gitignore's runs/ matches, and their checkpoints hold large files: a work tree re-laid from
+# its non-ignored small files keeps none of them, so an unfinished trial starts again from frame 0 there and only
+# published rows count as done.
 set -uo pipefail
 wt=$(cd "${1:?usage: heldout_queue.sh WORKTREE OUT}" && pwd)
 out=${2:?usage: heldout_queue.sh WORKTREE OUT}
