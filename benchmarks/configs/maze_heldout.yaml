@@ -25,3 +25,7 @@ uof: [algo=uof, demo=maze_q4, uof_demo_fraction=0.75, uof_option_steps=20, uof_e
 # (maze_screen.yaml); its check runs on seeds 15–24, as the idea came from `forger`'s seed 5:
 #   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS=rbrs_forger bash benchmarks/heldout_queue.sh WORKTREE OUT
 rbrs_forger: [algo=forger, demo=maze_q4, eta_adjacency=20, eta_reachability=20, shaping=1, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
+# the same with the reachability window started 5 demo steps ahead (reach_lead=5, ours): fewer falls on the tuning
+# seeds 0–4 (docs/results/maze_screen/until150_table_300k.md); its check on the same held-out seeds:
+#   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS=rbrs_forger_lead5 bash benchmarks/heldout_queue.sh WORKTREE OUT
+rbrs_forger_lead5: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
