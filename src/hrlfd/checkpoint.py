@@ -267,20 +267,18 @@ def save_checkpoint(
 
 
 def checkpoint_path(run_dir: Path) -> Path | None:
-    """The complete checkpoint directory of ``run_dir`` (``checkpoint/``, else ``checkpoint.old/``), or None."""
+    """The complete checkpoint directory of ``run_dir`` (``checkpoint/``, else ``checkpoint.old/``), or None when
+    it has none. A checkpoint directory without ``state.pt`` raises: :func:`save_checkpoint` never leaves one
+    (it renames a finished ``checkpoint.tmp/``), so its files were lost, and going on as if there were none would
+    restart the run over its rows."""
     for name in (CHECKPOINT, f"{CHECKPOINT}.old"):
         path = Path(run_dir) / name
         if (path / STATE_FILE).is_file():
             return path
-    return None
-
-
-def refuse_lost_state(run_dir: Path) -> None:
-    """Raise when ``run_dir`` has a checkpoint directory but no complete one: :func:`save_checkpoint` never leaves
-    ``checkpoint/`` (or ``checkpoint.old/`` without ``checkpoint/``) without ``state.pt``, so its files were lost."""
     for name in (CHECKPOINT, f"{CHECKPOINT}.old"):
         if (Path(run_dir) / name).is_dir():
             raise _incomplete(Path(run_dir) / name, f"{STATE_FILE} is missing")
+    return None
 
 
 def _refused_global(e: pickle.UnpicklingError) -> str | None:
@@ -383,9 +381,9 @@ def _check_memmap_sizes(path: Path, root: Path) -> None:
             if not isinstance(dtype, torch.dtype):
                 raise HrlfdError(f"checkpoint '{path}' cannot be read ({meta.relative_to(path)}: {key})")
             need = math.prod(int(n) for n in spec["shape"]) * dtype.itemsize
-            file = meta.parent / f"{key}.memmap"
             if need == 0:
                 continue
+            file = meta.parent / f"{key}.memmap"
             rel = file.relative_to(path)
             if not file.is_file():
                 raise _incomplete(path, f"{rel} is missing")
@@ -412,7 +410,6 @@ def load_checkpoint(
     """
     path = checkpoint_path(run_dir)
     if path is None:
-        refuse_lost_state(run_dir)
         return None
     state = load_state(path / STATE_FILE, map_location=map_location)
     for name in buffers or {}:

@@ -80,13 +80,12 @@ def load_run_agent(recipe, run_dir, device="cpu"):
     import dataclasses
     from pathlib import Path
 
-    from hrlfd.checkpoint import STATE_FILE, checkpoint_path, load_state, refuse_lost_state
+    from hrlfd.checkpoint import STATE_FILE, checkpoint_path, load_state
     from hrlfd.config import upgrade_saved_config
     from hrlfd.errors import HrlfdError
 
     path = checkpoint_path(Path(run_dir))
     if path is None:
-        refuse_lost_state(Path(run_dir))
         raise HrlfdError(f"'{run_dir}' has no checkpoint")
     state = load_state(path / STATE_FILE, map_location=device)
     saved = upgrade_saved_config(recipe.Config, state["config"], run_dir)
