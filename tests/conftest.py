@@ -8,8 +8,10 @@ from pathlib import Path
 import pytest
 import torch
 
-#: A Maze run of 2,400 frames (pre-training to 800, evaluations every 800) that still exercises every phase.
+#: A Maze run of 2,400 frames (pre-training to 800, evaluations every 800) that still exercises every phase, of the
+#: paper's method (``algo=rbrs``; the recipe's default, ``rbrs_forger``, adds ForgER's replay: ``test_forger.py``).
 TINY_MAZE = [
+    "algo=rbrs",
     "frames=2400",
     "adj_init_frames=800",
     "adj_init_epochs=2",

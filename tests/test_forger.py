@@ -192,7 +192,7 @@ def test_the_a2c_controllers_imitation_term_is_the_cross_entropy_of_the_demo_act
 
 def test_forger_refuses_a_demo_without_actions_in_one_line(tmp_path):
     path = save_demo(maze_corridor_demo(actions=None), tmp_path / "no_actions.pt")
-    code, err = run_cli(["train", "maze", "algo=forger", f"demo={path}", *TINY_MAZE, "logger=none"])
+    code, err = run_cli(["train", "maze", *TINY_MAZE, "algo=forger", f"demo={path}", "logger=none"])
     assert_one_line_error(code, err, "ForgER needs the demo's actions")
 
 

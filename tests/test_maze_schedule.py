@@ -13,6 +13,7 @@ from hrlfd.cli import main
 from hrlfd.config import parse_config
 from hrlfd.errors import HrlfdError
 
+ROOT = Path(__file__).resolve().parent.parent
 TINY = [*TINY_MAZE, "logger=none", "algo=hrac", "demo=null"]
 #: rbrs with the reward-form, exact-distance reading over the demo states ahead of the agent
 REWARD_READING = ["algo=rbrs", "demo=maze_q4", "reach_form=reward", "reach_distance=bfs", "reach_demo=ahead"]
@@ -43,6 +44,24 @@ def test_defaults_are_hracs_schedule_and_the_papers_weights():
     # the paper weighs the subgoal above the state in h: w/σ_g² > 1/σ_s²
     assert cfg.sim_subgoal_weight / cfg.sim_sigma_g**2 > 1 / cfg.sim_sigma_s**2
     assert cfg.demo_append_goal
+
+
+def test_the_default_recipe_is_the_combination_measured_on_the_held_out_seeds():
+    """``hrlfd train maze`` with no overrides is the held-out table's ``rbrs_forger_lead5`` entry, key for key, so
+    that the README's figures for it describe what the first command trains; the lead it fills in is that
+    variant's only (``reach_lead`` left null)."""
+    import yaml
+
+    from hrlfd.config import to_dict
+    from hrlfd.registry import build_config
+
+    spec = yaml.safe_load((ROOT / "benchmarks" / "configs" / "maze_heldout.yaml").read_text())
+    default = build_config("maze", [])
+    assert to_dict(default) == to_dict(build_config("maze", spec["rbrs_forger_lead5"]))
+    assert (default.algo, default.reach_lead, default.forger_pretrain_updates) == ("rbrs_forger", 5, 1000)
+    assert build_config("maze", ["algo=rbrs"]).reach_lead == 0
+    assert build_config("maze", ["reach_demo=all"]).reach_lead == 0  # a lead shifts the ahead window only
+    assert build_config("maze", ["algo=rbrs", "reach_lead=2"]).reach_lead == 2
 
 
 @pytest.mark.parametrize("schedule", ["hrac", "td3"])

@@ -16,7 +16,8 @@ from conftest import TINY_MAZE
 
 from hrlfd.run.lock import RunLock, _pid_alive
 
-RUN = [o for o in TINY_MAZE if not o.startswith("progress=")]  # 2,400 frames, an evaluation every 800
+#: 2,400 frames, evaluations every 800; the sweep's trials name their own algo
+RUN = [o for o in TINY_MAZE if not o.startswith(("progress=", "algo="))]
 
 
 def rows(path: Path) -> list[dict[str, str]]:

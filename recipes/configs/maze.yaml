@@ -1,12 +1,15 @@
 # The grid Maze (HRAC's discrete task) with HRLfD-RbRS: every key of `hrlfd train maze`, literal values.
 # Each key's doc and allowed range: `hrlfd config maze`. `algo` fills eta_adjacency, eta_reachability,
-# shaping and manager_shaping where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2 | uof).
+# shaping and manager_shaping where they are null (hrl0 | hrac | hrl_rs | rbrs | lfd_hrl | lfd_hrl_ac | forger | a2 | uof
+# | rbrs_forger). The default, rbrs_forger (ours), is rbrs's three terms under ForgER's imitation phase and demo
+# replay with the reachability window 5 demo steps ahead: picked on the tuning seeds 0–4
+# (docs/results/maze_screen/lead5_table_300k.md); `algo=rbrs` is the paper's method alone.
 
 # run
 recipe: maze
-algo: rbrs
+algo: rbrs_forger
 seed: 0
-frames: 600000
+frames: 200000
 demo: maze_q4
 device: auto
 logger: wandb
@@ -74,7 +77,7 @@ warmup_transitions: 5000
 reach_form: actor
 reach_demo: ahead
 reach_window: 200
-reach_lead: 0  # the window starts at the demo state nearest the agent
+reach_lead: null  # the algo's: 5 demo steps past the nearest for rbrs_forger (with ahead), else 0 (at it)
 reach_distance: bfs
 reach_until_frames: 300000
 reach_walls_unreachable: false

@@ -16,6 +16,11 @@ from hrlfd.run.logging import LOGGERS
 
 _ = "???"
 
+#: ``reach_lead`` where the config leaves it null, per ``algo``: the lead picked for that variant on the tuning
+#: seeds 0–4 (``rbrs_forger``: 5, ``docs/results/maze_screen/lead5_table_300k.md``) under ``reach_demo=ahead``, the
+#: only window a lead shifts; 0 for every other variant, whose reading was picked without a lead.
+REACH_LEAD_BY_ALGO: dict[str, int] = {"rbrs_forger": 5}
+
 
 @dataclass
 class DiscreteConfig(AgentConfig):
@@ -49,8 +54,10 @@ class DiscreteConfig(AgentConfig):
         choices=("all", "time", "ahead"),
     )
     reach_window: int = knob(_, "W, in demo steps", "non_negative")
-    reach_lead: int = knob(
-        _, "ahead: the window starts L demo steps past the nearest one (ours; 0: at it)", "non_negative"
+    reach_lead: int | None = knob(
+        _,
+        "ahead: the window starts L demo steps past the nearest one (ours; 0: at it; null: the algo's)",
+        "non_negative",
     )
     reach_distance: str = knob(_, "d: psi, ψ's estimate | bfs, exact on the grid", choices=("psi", "bfs"))
     reach_until_frames: int = knob(
@@ -89,6 +96,8 @@ class DiscreteConfig(AgentConfig):
         return self.num_envs * (self.max_steps if self.ctrl_layout == "episode" else self.rollout_len)
 
     def validate(self) -> None:
+        if self.reach_lead is None:
+            self.reach_lead = REACH_LEAD_BY_ALGO.get(self.algo, 0) if self.reach_demo == "ahead" else 0
         validate_common(self, LOGGERS, DEVICES)
         require(self.man_noise is not None, "man_noise must be set")
         require(self.warmup_transitions <= self.man_buffer, "warmup_transitions cannot exceed man_buffer")
