@@ -206,9 +206,9 @@ def run_configs(
     frames: int,
     extra: Sequence[str],
     jobs: int,
-) -> None:
+) -> list[str]:
     """Every (configuration, seed) as a trial of one ``hrlfd sweep`` (Ray Tune, ``jobs`` at a time), its run in
-    ``<out>/runs``."""
+    ``<out>/runs``; returns the trials that errored or did not finish."""
     from hrlfd.sweep import create_sweep, make_trials, run_sweep
 
     grid = [f"seed={','.join(map(str, seeds))}", f"frames={frames}", "logger=none", *extra]
@@ -219,6 +219,7 @@ def run_configs(
     statuses = run_sweep(sweep_dir, max_concurrent=jobs)
     for name, status in statuses.items():
         print(f"{name}: {status}", flush=True)
+    return [name for name, status in statuses.items() if status != "TERMINATED"]
 
 
 # ------------------------------------------------------------------------------------------------- statistics
@@ -378,8 +379,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     except ValueError as e:
         p.error(str(e))
     jobs = [(name, overrides, s) for name, overrides in configs.items() for s in seeds]
-    if not a.summary_only:
-        run_configs(a.out, configs, seeds, a.frames, extra, a.jobs)
+    failed = [] if a.summary_only else run_configs(a.out, configs, seeds, a.frames, extra, a.jobs)
     dirs = [run_dir_for(a.out, name, s) for name, _, s in jobs]
 
     runs: dict[str, dict[int, list[dict[str, float]]]] = {name: {} for name in configs}
@@ -438,6 +438,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     if any(run_dirs.values()):
         for path in plot_by_config({n: ds for n, ds in run_dirs.items() if ds}, a.out):
             print(path)
+    if failed:  # the table above holds what they ran; a queue rerunning this command resumes them
+        raise SystemExit(
+            f"maze_compare: {len(failed)} trial(s) errored or did not finish: {', '.join(failed)}"
+        )
 
 
 if __name__ == "__main__":

@@ -195,6 +195,21 @@ def test_summary_only_tables_finished_runs_and_names_their_code(tmp_path, capsys
     assert summary["configs"]["a"]["reached"] == 1
 
 
+def test_a_trial_that_did_not_finish_fails_the_command_after_the_table_is_written(tmp_path, monkeypatch):
+    configs = tmp_path / "set.yaml"
+    configs.write_text("a: [algo=hrac]\n")
+    out = tmp_path / "out"
+    d = mc.run_dir_for(out, "a", 0)
+    d.mkdir(parents=True)
+    (d / "metrics.csv").write_text("frames,wall_s,eval_reward\n800,8.0,1.0\n")
+    asked = []
+    monkeypatch.setattr(mc, "run_configs", lambda out, configs, seeds, *rest: asked.append(seeds) or ["a-s0"])
+    with pytest.raises(SystemExit, match=r"1 trial\(s\) errored or did not finish: a-s0$"):
+        mc.main(["--configs", str(configs), "--seeds", "0", "--frames", "1600", "--out", str(out)])
+    assert asked == [[0]]
+    assert "Unfinished (no curve.png): a-s0." in (out / "table.md").read_text()
+
+
 def test_the_table_from_csv_files_reads_seeds_from_the_names_and_refuses_an_empty_glob(tmp_path, capsys):
     spec = importlib.util.spec_from_file_location(
         "maze_table_from_csv", ROOT / "benchmarks" / "maze_table_from_csv.py"

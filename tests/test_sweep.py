@@ -12,7 +12,7 @@ import pytest
 from conftest import assert_one_line_error, run_cli
 
 from hrlfd.errors import HrlfdError
-from hrlfd.sweep.driver import create_sweep, load_sweep
+from hrlfd.sweep.driver import create_sweep, load_sweep, trial_status
 from hrlfd.sweep.grid import Trial, expand_values, grid, load_config_set, make_trials
 from hrlfd.sweep.report import config_label, group_trials, report
 from hrlfd.sweep.trial import read_rows, run_state, trial_command
@@ -107,6 +107,18 @@ def test_a_trial_is_done_only_with_its_curve_and_its_frames_reached(tmp_path):
     assert run_state(d) == "resume"  # a curve but fewer frames than asked: extended by --resume
     _write_run(d, [{"frames": 800, "eval_reward": 1.0}, {"frames": 1600, "eval_reward": 2.0}], frames=1600)
     assert run_state(d) == "done"
+
+
+def test_a_trial_that_tune_ended_without_an_error_is_terminated_only_if_its_run_finished(tmp_path):
+    d = tmp_path / "r"
+    _write_run(d, [{"frames": 800, "eval_reward": 1.0}], frames=1600)
+    (d / "curve.png").write_bytes(b"")
+    assert trial_status(None, d) == "UNFINISHED"  # Tune lost its node mid-run: no error, no finished run
+    assert trial_status(RuntimeError("train failed"), d) == "ERROR"
+    _write_run(d, [{"frames": 800, "eval_reward": 1.0}, {"frames": 1600, "eval_reward": 2.0}], frames=1600)
+    assert trial_status(None, d) == "TERMINATED"
+    assert trial_status(RuntimeError("after its last row"), d) == "ERROR"
+    assert trial_status(None, tmp_path / "never_started") == "UNFINISHED"
 
 
 def test_trial_commands_start_or_resume(tmp_path):

@@ -86,7 +86,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
     failed = sorted(n for n, s in statuses.items() if s != "TERMINATED")
     if failed:
-        print(f"hrlfd: {len(failed)} trial(s) failed: {', '.join(failed)}; logs: {sweep_dir}/logs/")
+        listed = ", ".join(f"{n} ({statuses[n].lower()})" for n in failed)
+        print(f"hrlfd: {len(failed)} trial(s) failed or did not finish: {listed}; logs: {sweep_dir}/logs/")
         return 1
     return 0
 

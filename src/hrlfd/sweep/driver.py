@@ -70,6 +70,17 @@ def load_sweep(sweep_dir: str | Path) -> dict[str, Any]:
     return spec
 
 
+def trial_status(error: BaseException | None, run_dir: Path) -> str:
+    """``"ERROR"`` when the trainable raised, else ``"TERMINATED"`` when the trial's run is finished
+    (:func:`hrlfd.sweep.trial.run_state`) and ``"UNFINISHED"`` when it is not: Tune ends ``fit()`` without an
+    error, its trial still pending, when the local Ray loses its node (a stopped raylet, say)."""
+    from hrlfd.sweep.trial import run_state
+
+    if error is not None:
+        return "ERROR"
+    return "TERMINATED" if run_state(run_dir) == "done" else "UNFINISHED"
+
+
 def run_sweep(
     sweep_dir: str | Path,
     *,
@@ -79,8 +90,8 @@ def run_sweep(
     num_cpus: int | None = None,
     then: Callable[[], None] | None = None,
 ) -> dict[str, str]:
-    """Run (or with ``resume``, continue) the sweep in ``sweep_dir``; returns each trial's Tune status
-    (``TERMINATED`` or ``ERROR``) by name. ``num_cpus`` caps a local Ray (default: every core it sees).
+    """Run (or with ``resume``, continue) the sweep in ``sweep_dir``; returns each trial's status by name
+    (:func:`trial_status`). ``num_cpus`` caps a local Ray (default: every core it sees).
     ``then()`` runs once every trial has ended, while the local Ray shuts down (the closing table)."""
     import ray
     from ray import tune
@@ -141,7 +152,11 @@ def run_sweep(
                 ),
             )
         grid = tuner.fit()
-        statuses = {r.config["trial"]["name"]: "ERROR" if r.error else "TERMINATED" for r in grid}
+        runs_dir = Path(spec["runs_dir"])
+        statuses = {
+            r.config["trial"]["name"]: trial_status(r.error, runs_dir / r.config["trial"]["name"])
+            for r in grid
+        }
         closing = pool.submit(then) if then is not None else None  # beside Ray's shutdown below
     finally:
         if started:
@@ -152,4 +167,4 @@ def run_sweep(
     return statuses
 
 
-__all__ = ["create_sweep", "load_sweep", "run_sweep"]
+__all__ = ["create_sweep", "load_sweep", "run_sweep", "trial_status"]
