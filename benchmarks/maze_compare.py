@@ -209,7 +209,7 @@ def run_configs(
 ) -> list[str]:
     """Every (configuration, seed) as a trial of one ``hrlfd sweep`` (Ray Tune, ``jobs`` at a time), its run in
     ``<out>/runs``; returns the trials that errored or did not finish."""
-    from hrlfd.sweep import create_sweep, make_trials, run_sweep
+    from hrlfd.sweep import create_sweep, failed_trials, make_trials, run_sweep
 
     grid = [f"seed={','.join(map(str, seeds))}", f"frames={frames}", "logger=none", *extra]
     trials = make_trials("maze", grid, configs)
@@ -219,7 +219,7 @@ def run_configs(
     statuses = run_sweep(sweep_dir, max_concurrent=jobs)
     for name, status in statuses.items():
         print(f"{name}: {status}", flush=True)
-    return [name for name, status in statuses.items() if status != "TERMINATED"]
+    return failed_trials(statuses)
 
 
 # ------------------------------------------------------------------------------------------------- statistics

@@ -38,7 +38,7 @@ def _print_report(sweep_dir: Path) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from hrlfd.registry import build_config
-    from hrlfd.sweep.driver import create_sweep, run_sweep
+    from hrlfd.sweep.driver import create_sweep, failed_trials, run_sweep
     from hrlfd.sweep.grid import load_config_set, make_trials
 
     items = list(args.items)
@@ -84,7 +84,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             max_concurrent=max_concurrent,
             then=lambda: _print_report(sweep_dir),
         )
-    failed = sorted(n for n, s in statuses.items() if s != "TERMINATED")
+    failed = failed_trials(statuses)
     if failed:
         listed = ", ".join(f"{n} ({statuses[n].lower()})" for n in failed)
         print(f"hrlfd: {len(failed)} trial(s) failed or did not finish: {listed}; logs: {sweep_dir}/logs/")

@@ -20,6 +20,7 @@ from typing import Any
 
 from hrlfd.errors import HrlfdError
 from hrlfd.sweep.grid import Trial, check_unique
+from hrlfd.sweep.trial import run_state
 
 SPEC = "sweep.json"
 TUNE_NAME = "tune"
@@ -74,11 +75,14 @@ def trial_status(error: BaseException | None, run_dir: Path) -> str:
     """``"ERROR"`` when the trainable raised, else ``"TERMINATED"`` when the trial's run is finished
     (:func:`hrlfd.sweep.trial.run_state`) and ``"UNFINISHED"`` when it is not: Tune ends ``fit()`` without an
     error, its trial still pending, when the local Ray loses its node (a stopped raylet, say)."""
-    from hrlfd.sweep.trial import run_state
-
     if error is not None:
         return "ERROR"
     return "TERMINATED" if run_state(run_dir) == "done" else "UNFINISHED"
+
+
+def failed_trials(statuses: dict[str, str]) -> list[str]:
+    """The names, sorted, of the trials in ``statuses`` (:func:`run_sweep`'s) that errored or did not finish."""
+    return sorted(n for n, s in statuses.items() if s != "TERMINATED")
 
 
 def run_sweep(
@@ -167,4 +171,4 @@ def run_sweep(
     return statuses
 
 
-__all__ = ["create_sweep", "load_sweep", "run_sweep", "trial_status"]
+__all__ = ["create_sweep", "failed_trials", "load_sweep", "run_sweep", "trial_status"]
