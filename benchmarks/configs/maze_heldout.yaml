@@ -23,15 +23,17 @@ a2: [algo=a2, demo=maze_q4, a2_demo_fraction=0.75, a2_eps=0.2, a2_tau=0.3]
 uof: [algo=uof, demo=maze_q4, uof_demo_fraction=0.75, uof_option_steps=20, uof_eps_decay_episodes=500]
 # ForgER's imitation phase and demo replay under the default rbrs (ours), picked on the tuning seeds 0–4
 # (maze_screen.yaml); its check runs on seeds 15–24, as the idea came from `forger`'s seed 5:
-#   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS=rbrs_forger bash benchmarks/heldout_queue.sh WORKTREE OUT
+#   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS=rbrs_forger PUBLISHED=docs/results/maze_forger_heldout \
+#     bash benchmarks/heldout_queue.sh WORKTREE OUT
 rbrs_forger: [algo=forger, demo=maze_q4, eta_adjacency=20, eta_reachability=20, shaping=1, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
 # the same with the reachability window started 5 demo steps ahead (reach_lead=5, ours): fewer falls on the tuning
 # seeds 0–4 (docs/results/maze_screen/until150_table_300k.md); its check on the same held-out seeds:
-#   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS=rbrs_forger_lead5 bash benchmarks/heldout_queue.sh WORKTREE OUT
+#   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS=rbrs_forger_lead5 PUBLISHED=docs/results/maze_forger_heldout \
+#     bash benchmarks/heldout_queue.sh WORKTREE OUT
 rbrs_forger_lead5: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
 # the same (the default recipe) from the quality-3 and quality-5 demos, for the issue's robustness target (median
 # frames to 5.5 <= 0.75 x hrac's on the same seeds); 300k frames decide it, as hrac's median there is 370k:
 #   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS="rbrs_forger_lead5_q3 rbrs_forger_lead5_q5" FRAMES=300000 \
-#     bash benchmarks/heldout_queue.sh WORKTREE OUT
+#     PUBLISHED=docs/results/maze_forger_heldout bash benchmarks/heldout_queue.sh WORKTREE OUT
 rbrs_forger_lead5_q3: [algo=rbrs_forger, demo=maze_q3, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
 rbrs_forger_lead5_q5: [algo=rbrs_forger, demo=maze_q5, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
