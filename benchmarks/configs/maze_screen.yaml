@@ -35,3 +35,6 @@ default_lead5: [reach_lead=5]
 # evaluations were ≥ 5.0 in 52 of 100 from 110k to 300k and in 99 of 100 after its hinge went off at 300k
 # (docs/results/maze_forger_heldout/), so the earlier switch is screened here, on the tuning seeds
 rbrs_forger_until150: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, m=3, reach_distance=bfs, reach_until_frames=150000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
+# the default with GAE(0.95) controller targets in place of Monte-Carlo segment returns: the falls after 5.5 are the
+# controller's (benchmarks/diagnostics/level_swap.py on seed 4 at 130k and 140k: docs/results/maze_screen/level_swap.md)
+rbrs_forger_lead5_lam95: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_gae_lambda=0.95]
