@@ -38,3 +38,9 @@ rbrs_forger_until150: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_d
 # the default with GAE(0.95) controller targets in place of Monte-Carlo segment returns: the falls after 5.5 are the
 # controller's (benchmarks/diagnostics/level_swap.py on seed 4 at 130k and 140k: docs/results/maze_screen/level_swap.md)
 rbrs_forger_lead5_lam95: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_gae_lambda=0.95]
+# the default with a larger entropy weight on the controller (0.03 against HRAC's 0.01): the falling controllers'
+# action entropy in evaluation is about half the good ones' (level_swap.md)
+rbrs_forger_lead5_ent03: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_entropy=0.03]
+# the default without the controller's similarity shaping (λ = 0): is the falls' cause the shaping's lasting
+# +λΦ(s, g, a) in the policy's advantage?
+rbrs_forger_lead5_shap0: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, shaping=0.0]

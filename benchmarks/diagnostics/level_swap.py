@@ -3,8 +3,10 @@ of another, evaluated on the runs' own evaluation env and seed (``hrlfd eval``'s
 
     python benchmarks/diagnostics/level_swap.py GOOD_RUN_DIR BAD_RUN_DIR [--episodes 50] [--seeds 3]
 
-prints eval reward and success for good/good, good manager + bad controller, bad manager + good controller and
-bad/bad, each as the mean over ``--seeds`` evaluation seeds (the run's own first).
+prints, for good/good, good manager + bad controller, bad manager + good controller and bad/bad, each as the mean
+over ``--seeds`` evaluation seeds (the run's own first): eval reward and success; the share of the first episodes'
+k-step segments in which the controller reached its subgoal (intrinsic reward 1 at some step: within 0.5 of it in
+both coordinates); and the mean entropy (nats) of the controller's action distribution over those steps.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import argparse
 
 import torch
 
-from hrlfd.evaluate import evaluate, load_run_agent
+from hrlfd.evaluate import evaluate, first_episode_mask, load_run_agent, rollout_episodes
 from hrlfd.registry import recipe_module
 
 #: keys of the policy's state dict that belong to the manager's side (its actor, the exploration gate and ψ)
@@ -42,17 +44,40 @@ def main() -> None:
     agent = good
     for man, ctrl in (("good", "good"), ("good", "bad"), ("bad", "good"), ("bad", "bad")):
         agent.policy.load_state_dict(mixed_state(states[man], states[ctrl]))
-        rewards, successes = [], []
+        rewards, successes, reached, entropy = [], [], [], []
         for i in range(args.seeds):
             env, seed = recipe.make_eval_env(cfg, args.episodes, cfg.seed + 100 + 1000 * i)
             torch.manual_seed(seed)
             res = evaluate(env, agent.eval_policy, recipe.eval_steps(cfg))
             rewards.append(res.reward)
             successes.append(res.success)
+            torch.manual_seed(seed)
+            env, _ = recipe.make_eval_env(cfg, args.episodes, seed)
+            td = rollout_episodes(env, agent.eval_policy, recipe.eval_steps(cfg))
+            r, h = segment_reach_and_entropy(td, cfg.k)
+            reached.append(r)
+            entropy.append(h)
+        mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
         print(
-            f"manager {man:4s} controller {ctrl:4s}: reward {sum(rewards) / len(rewards):.2f} "
-            f"success {sum(successes) / len(successes):.2f} ({', '.join(f'{r:.2f}' for r in rewards)})"
+            f"manager {man:4s} controller {ctrl:4s}: reward {mean(rewards):.2f} success {mean(successes):.2f} "
+            f"subgoals reached {mean(reached):.2f} entropy {mean(entropy):.2f} "
+            f"({', '.join(f'{r:.2f}' for r in rewards)})"
         )
+
+
+def segment_reach_and_entropy(td, k: int) -> tuple[float, float]:
+    """The share of the first episodes' k-step segments with an intrinsic reward of 1, and the controller's mean
+    action entropy over their steps."""
+    mask = first_episode_mask(td)  # [N, T]
+    n, t = mask.shape
+    hit = td["next", "intrinsic_reward"].squeeze(-1) > 0
+    segments = -(-t // k)
+    pad = segments * k - t
+    hit = torch.nn.functional.pad(hit & mask, (0, pad)).view(n, segments, k).any(-1)
+    live = torch.nn.functional.pad(mask, (0, pad)).view(n, segments, k).any(-1)
+    logp = torch.log_softmax(td["logits"], -1)
+    ent = -(logp.exp() * logp).sum(-1)
+    return (hit.sum() / live.sum()).item(), ent[mask].mean().item()
 
 
 if __name__ == "__main__":
