@@ -333,7 +333,9 @@ class HRLDiscreteRecipe:
         for part, n in parts:
             for _ in range(cfg.ctrl_updates_per_batch):
                 self.means.add(
-                    controller_a2c_step(self.losses, self.opts, part, f"{where} (controller update)")
+                    controller_a2c_step(
+                        self.losses, self.opts, part, f"{where} (controller update)", cfg.ctrl_max_grad_norm
+                    )
                 )
             if self.correction is not None:
                 self.correction.controller_updated(cfg.ctrl_updates_per_batch)

@@ -308,8 +308,9 @@ def test_a_run_saved_before_a_key_existed_resumes_and_evaluates_with_its_earlier
 
     run_dir = tmp_path / "run"
     shutil.copytree(stopped, run_dir)
-    added = [k for k in ("reach_goal_radius", "reach_lead") if k in ADDED_KEYS]
-    assert added == ["reach_goal_radius", "reach_lead"]
+    keys = ("reach_goal_radius", "reach_lead", "ctrl_max_grad_norm")
+    added = [k for k in keys if k in ADDED_KEYS]
+    assert added == list(keys)
     saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
     assert all(saved[k] == ADDED_KEYS[k] for k in added)  # the stopped run used the earlier behaviour
     OmegaConf.save({k: v for k, v in saved.items() if k not in added}, run_dir / "config.yaml")

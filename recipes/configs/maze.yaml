@@ -89,6 +89,7 @@ ctrl_entropy: 0.01
 ctrl_updates_per_batch: 1
 ctrl_gae_lambda: 1.0
 ctrl_nstep: 0
+ctrl_max_grad_norm: 0.0
 adj_init_frames: 50000
 adj_init_epochs: 50
 scaled_inputs: false

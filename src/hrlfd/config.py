@@ -160,6 +160,7 @@ ADDED_KEYS: dict[str, Any] = {
     "reach_lead": 0,
     "compile": False,
     "cudagraphs": False,
+    "ctrl_max_grad_norm": 0.0,
 }
 
 

@@ -202,8 +202,10 @@ def manager_td3_step(losses, opts, batch, q_weight: float | None, tau: float, wh
 _A2C_TERMS = ("loss_objective", "loss_critic", "loss_entropy", "shaping_reward", "demo_potential", "entropy")
 
 
-def controller_a2c_step(losses, opts, batch, where: str) -> dict[str, float]:
-    """One A2C step of the discrete controller; returns the logged terms (each checked finite)."""
+def controller_a2c_step(losses, opts, batch, where: str, max_grad_norm: float = 0.0) -> dict[str, float]:
+    """One A2C step of the discrete controller; returns the logged terms (each checked finite). ``max_grad_norm``
+    > 0 clips the step's gradient to that global L2 norm (``torch.nn.utils.clip_grad_norm_``, as A2C
+    implementations commonly do; HRAC does not)."""
     out = losses.controller(batch)
     loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
     terms = _A2C_TERMS + (("loss_bc",) if "loss_bc" in out.keys() else ())
@@ -212,7 +214,9 @@ def controller_a2c_step(losses, opts, batch, where: str) -> dict[str, float]:
         check_loss(name, values[name], where)
     if "loss_bc" in values:  # ForgER's imitation term on the demo rows
         loss = loss + out["loss_bc"]
-    optimizer_step(opts["controller"], loss, losses.controller.parameters(), "controller loss", where)
+    optimizer_step(
+        opts["controller"], loss, losses.controller.parameters(), "controller loss", where, max_grad_norm
+    )
     logged = {
         "loss_controller": values["loss_objective"] + values["loss_critic"] + values["loss_entropy"],
         "shaping_reward": values["shaping_reward"],
@@ -224,11 +228,17 @@ def controller_a2c_step(losses, opts, batch, where: str) -> dict[str, float]:
     return logged
 
 
-def optimizer_step(opt: torch.optim.Optimizer, loss: torch.Tensor, params, name: str, where: str) -> None:
-    """Backward ``loss``, check its gradients finite (:func:`hrlfd.numerics.check_grads`), step ``opt``."""
+def optimizer_step(
+    opt: torch.optim.Optimizer, loss: torch.Tensor, params, name: str, where: str, max_grad_norm: float = 0.0
+) -> None:
+    """Backward ``loss``, check its gradients finite (:func:`hrlfd.numerics.check_grads`), clip their global norm
+    to ``max_grad_norm`` where it is > 0, step ``opt``."""
+    params = list(params)
     opt.zero_grad(set_to_none=True)
     loss.backward()
     check_grads(name, params, where)
+    if max_grad_norm > 0:
+        torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
     opt.step()
 
 

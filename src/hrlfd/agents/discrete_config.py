@@ -82,6 +82,9 @@ class DiscreteConfig(AgentConfig):
         _, "1: Monte-Carlo segment returns (HRAC); < 1: GAE inside segments", "unit_interval"
     )
     ctrl_nstep: int = knob(_, "> 0: n-step targets inside segments instead of GAE", "non_negative")
+    ctrl_max_grad_norm: float = knob(
+        _, "> 0: the A2C step's gradient norm is clipped to it (ours; 0: HRAC, unclipped)", "non_negative"
+    )
     adj_init_frames: int = knob(_, "exploration frames ψ is pre-trained on", "non_negative")
     adj_init_epochs: int = knob(_, "epochs of ψ's pre-training", "non_negative")
     scaled_inputs: bool = knob(_, "networks see coordinates / (grid size / 2) (HRAC: raw)")
