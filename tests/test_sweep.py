@@ -121,6 +121,28 @@ def test_a_trial_that_tune_ended_without_an_error_is_terminated_only_if_its_run_
     assert trial_status(None, tmp_path / "never_started") == "UNFINISHED"
 
 
+def test_an_interrupted_fit_gives_every_trial_a_status_from_its_run(tmp_path):
+    """Tune's ``fit()`` stopped by SIGINT returns results without a config for the trials it never started: each
+    trial still gets a status, from its result where it has one, else from its run directory."""
+    from types import SimpleNamespace
+
+    from hrlfd.sweep.driver import grid_statuses
+
+    trials = [Trial(n, "maze", ("seed=0",)) for n in ("done", "errored", "cut", "never")]
+    finished = [{"frames": 800, "eval_reward": 1.0}, {"frames": 1600, "eval_reward": 2.0}]
+    _write_run(tmp_path / "done", finished, frames=1600)
+    (tmp_path / "done" / "curve.png").write_bytes(b"")
+    _write_run(tmp_path / "errored", finished[:1], frames=1600)
+    _write_run(tmp_path / "cut", finished[:1], frames=1600)
+    grid = [
+        SimpleNamespace(config={"trial": {"name": "errored"}}, error=RuntimeError("train failed")),
+        SimpleNamespace(config=None, error=None),  # a trial Tune never started
+        SimpleNamespace(config={}, error=None),
+    ]
+    statuses = grid_statuses(grid, trials, tmp_path)
+    assert statuses == {"done": "TERMINATED", "errored": "ERROR", "cut": "UNFINISHED", "never": "UNFINISHED"}
+
+
 def test_trial_commands_start_or_resume(tmp_path):
     t = Trial("a-s0", "maze", ("algo=hrac", "seed=0"))
     fresh = trial_command(t, tmp_path / "a-s0", "grp", "fresh")

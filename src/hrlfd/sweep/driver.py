@@ -80,6 +80,14 @@ def trial_status(error: BaseException | None, run_dir: Path) -> str:
     return "TERMINATED" if run_state(run_dir) == "done" else "UNFINISHED"
 
 
+def grid_statuses(grid, trials: list[Trial], runs_dir: Path) -> dict[str, str]:
+    """Every trial's :func:`trial_status`, from its result in Tune's result ``grid`` (``.config``, ``.error``)
+    where it has one, else from its run directory alone: an interrupted ``fit()`` returns results without a
+    config for the trials it never started."""
+    errors = {r.config["trial"]["name"]: r.error for r in grid if r.config}
+    return {t.name: trial_status(errors.get(t.name), runs_dir / t.name) for t in trials}
+
+
 def failed_trials(statuses: dict[str, str]) -> list[str]:
     """The names, sorted, of the trials in ``statuses`` (:func:`run_sweep`'s) that errored or did not finish."""
     return sorted(n for n, s in statuses.items() if s != "TERMINATED")
@@ -157,10 +165,7 @@ def run_sweep(
             )
         grid = tuner.fit()
         runs_dir = Path(spec["runs_dir"])
-        statuses = {
-            r.config["trial"]["name"]: trial_status(r.error, runs_dir / r.config["trial"]["name"])
-            for r in grid
-        }
+        statuses = grid_statuses(grid, trials, runs_dir)
         closing = pool.submit(then) if then is not None else None  # beside Ray's shutdown below
     finally:
         if started:
@@ -171,4 +176,4 @@ def run_sweep(
     return statuses
 
 
-__all__ = ["create_sweep", "failed_trials", "load_sweep", "run_sweep", "trial_status"]
+__all__ = ["create_sweep", "failed_trials", "grid_statuses", "load_sweep", "run_sweep", "trial_status"]
