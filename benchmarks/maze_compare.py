@@ -53,6 +53,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from hrlfd.errors import HrlfdError
 from hrlfd.run.provenance import code_summary
 from hrlfd.sweep import stats
 from hrlfd.sweep.report import frames_label, interval_label
@@ -379,7 +380,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     except ValueError as e:
         p.error(str(e))
     jobs = [(name, overrides, s) for name, overrides in configs.items() for s in seeds]
-    failed = [] if a.summary_only else run_configs(a.out, configs, seeds, a.frames, extra, a.jobs)
+    try:
+        failed = [] if a.summary_only else run_configs(a.out, configs, seeds, a.frames, extra, a.jobs)
+    except HrlfdError as e:  # a sweep directory in use (another maze_compare on the same --out), say
+        raise SystemExit(f"maze_compare: {e}") from None
     dirs = [run_dir_for(a.out, name, s) for name, _, s in jobs]
 
     runs: dict[str, dict[int, list[dict[str, float]]]] = {name: {} for name in configs}

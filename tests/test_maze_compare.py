@@ -210,6 +210,19 @@ def test_a_trial_that_did_not_finish_fails_the_command_after_the_table_is_writte
     assert "Unfinished (no curve.png): a-s0." in (out / "table.md").read_text()
 
 
+def test_a_sweep_directory_in_use_is_one_line_before_ray_starts(tmp_path, monkeypatch):
+    """Two maze_compare commands on one --out started in the same second would share a sweep directory."""
+    configs = tmp_path / "set.yaml"
+    configs.write_text("a: [algo=hrac]\n")
+    out = tmp_path / "out"
+    busy = out / "sweeps" / "20261225-095813"
+    busy.mkdir(parents=True)
+    (busy / "sweep.json").write_text("{}")
+    monkeypatch.setattr(mc.time, "strftime", lambda fmt: "20261225-095813")
+    with pytest.raises(SystemExit, match=r"^maze_compare: sweep directory '.*20261225-095813' is not empty"):
+        mc.main(["--configs", str(configs), "--seeds", "0", "--frames", "1600", "--out", str(out)])
+
+
 def test_the_table_from_csv_files_reads_seeds_from_the_names_and_refuses_an_empty_glob(tmp_path, capsys):
     spec = importlib.util.spec_from_file_location(
         "maze_table_from_csv", ROOT / "benchmarks" / "maze_table_from_csv.py"
