@@ -38,13 +38,13 @@ rbrs_forger_until150: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_d
 # (not screened: stopped for _clip2 below) the default with GAE(0.95) controller targets in place of Monte-Carlo segment returns: the falls after 5.5 are the
 # controller's (benchmarks/diagnostics/level_swap.py on seed 4 at 130k and 140k: docs/results/maze_screen/level_swap.md)
 rbrs_forger_lead5_lam95: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_gae_lambda=0.95]
-# (not screened) the default with a larger entropy weight on the controller (0.03 against HRAC's 0.01): the falling controllers'
+# (screened, not the fix: docs/results/maze_screen/level_swap.md) the default with a larger entropy weight on the controller (0.03 against HRAC's 0.01): the falling controllers'
 # action entropy in evaluation is about half the good ones' (level_swap.md)
 rbrs_forger_lead5_ent03: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_entropy=0.03]
-# (not screened) the default without the controller's similarity shaping (λ = 0): is the falls' cause the shaping's lasting
+# (screened, not the fix: docs/results/maze_screen/level_swap.md) the default without the controller's similarity shaping (λ = 0): is the falls' cause the shaping's lasting
 # +λΦ(s, g, a) in the policy's advantage?
 rbrs_forger_lead5_shap0: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, shaping=0.0]
-# the default with the A2C step's gradient clipped to norm 2 (ctrl_max_grad_norm, ours; the unclipped norms at
+# (stopped after two seeds fell: level_swap.md) the default with the A2C step's gradient clipped to norm 2 (ctrl_max_grad_norm, ours; the unclipped norms at
 # 130k-140k of seed 4: median 8.6, 90th percentile 15): from the seed-4 copy at 130k it held 5.80, 5.71, 5.74 at
 # 140k-160k where the unclipped run fell to 4.05, 4.30, 3.06 (docs/results/maze_screen/level_swap.md)
 rbrs_forger_lead5_clip2: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_max_grad_norm=2.0]
