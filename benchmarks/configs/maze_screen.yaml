@@ -48,7 +48,7 @@ rbrs_forger_lead5_shap0: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reac
 # 130k-140k of seed 4: median 8.6, 90th percentile 15): from the seed-4 copy at 130k it held 5.80, 5.71, 5.74 at
 # 140k-160k where the unclipped run fell to 4.05, 4.30, 3.06 (docs/results/maze_screen/level_swap.md)
 rbrs_forger_lead5_clip2: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_max_grad_norm=2.0]
-# the default with the controller seeing g − s instead of g (ctrl_goal_offset, ours): the seed-4 controller that
+# (screened, not the fix: level_swap.md) the default with the controller seeing g − s instead of g (ctrl_goal_offset, ours): the seed-4 controller that
 # fell at 140k chose "up" with probability 1.00 on the whole bottom corridor at columns 12–14, where at 130k it chose
 # "right" with 1.00, for subgoals one to seven steps to the right (benchmarks/diagnostics/controller_flips.py): a
 # decision boundary in raw (s, g) coordinates that moved
