@@ -36,9 +36,8 @@ def closer_actions(k: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, to
 
 
 @torch.no_grad()
-def action_probs(run_dir: str, obs: torch.Tensor, sub: torch.Tensor) -> torch.Tensor:
-    """π(· | s, g) of the run's latest checkpoint, [P, 4]."""
-    _, agent = load_run_agent(recipe_module("maze"), run_dir)
+def action_probs(agent, obs: torch.Tensor, sub: torch.Tensor) -> torch.Tensor:
+    """π(· | s, g) of a checkpoint's controller, [P, 4]."""
     return torch.softmax(agent.ctrl_net(obs, sub), -1)
 
 
@@ -50,11 +49,14 @@ def main() -> None:
     p.add_argument("--drop", type=float, default=0.3)
     args = p.parse_args()
     torch.set_num_threads(1)
-    k = load_run_agent(recipe_module("maze"), args.before)[0].k
+    recipe = recipe_module("maze")
+    cfg, agent_before = load_run_agent(recipe, args.before)
+    _, agent_after = load_run_agent(recipe, args.after)
+    k = cfg.k
     cells, s, g, closer = closer_actions(k)
     obs, sub = cells[s].float(), cells[g].float()
-    before = action_probs(args.before, obs, sub)
-    after = action_probs(args.after, obs, sub)
+    before = action_probs(agent_before, obs, sub)
+    after = action_probs(agent_after, obs, sub)
     p_before, p_after = (before * closer).sum(-1), (after * closer).sum(-1)
     for name, probs, good in (("before", before, p_before), ("after", after, p_after)):
         entropy = -(probs * probs.clamp_min(1e-12).log()).sum(-1)
