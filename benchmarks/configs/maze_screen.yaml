@@ -53,3 +53,7 @@ rbrs_forger_lead5_clip2: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reac
 # "right" with 1.00, for subgoals one to seven steps to the right (benchmarks/diagnostics/controller_flips.py): a
 # decision boundary in raw (s, g) coordinates that moved
 rbrs_forger_lead5_goff: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_goal_offset=true]
+# the default with half the controller's learning rate (5e-5 against HRAC's 1e-4): every fall so far is the
+# controller's, its saturated choices flipping region by region between two evaluations (level_swap.md), the size
+# of an A2C step the one lever not yet screened from frame 0
+rbrs_forger_lead5_lr5e5: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_lr=5.0e-5]
