@@ -13,6 +13,8 @@ from hrlfd.cli import main
 #: The runs' overrides beyond TINY_MAZE: those of test_resume's reference, so that its rbrs run is shared.
 EXTRA = ["man_buffer=100", "checkpoint_every=400"]
 TINY = [*TINY_MAZE, *EXTRA]
+#: the logger of the variant test's ``hrl0`` run, which test_csv_logger reads
+CSV_RUN_LOGGER = "logger=csv"
 
 
 def _train(tmp_path: Path, capsys, *extra: str) -> Path:
@@ -26,7 +28,9 @@ def _train(tmp_path: Path, capsys, *extra: str) -> Path:
 @pytest.mark.parametrize("algo", ["hrl0", "hrac", "hrl_rs", "rbrs"])
 def test_every_variant_trains_and_writes_its_run_dir(shared_maze_run, algo):
     demo = "demo=null" if algo in ("hrl0", "hrac") else "demo=maze_q4"
-    run_dir = shared_maze_run(*EXTRA, f"algo={algo}", demo, "logger=none")
+    run_dir = shared_maze_run(
+        *EXTRA, f"algo={algo}", demo, CSV_RUN_LOGGER if algo == "hrl0" else "logger=none"
+    )
     for name in (
         "config.yaml",
         "metrics.csv",
@@ -63,8 +67,9 @@ def test_wandb_offline_run_and_eval_and_plot(tmp_path, capsys):
     assert (tmp_path / "plots" / "curves.png").stat().st_size > 5000
 
 
-def test_off_policy_correction_relabels_the_critics_subgoals(tmp_path, capsys, shared_maze_run):
-    run_dir = _train(tmp_path, capsys, "algo=hrac", "demo=null", "logger=none", "off_policy_correction=true")
+def test_off_policy_correction_relabels_the_critics_subgoals(shared_maze_run):
+    # the run test_resume resumes with the correction (its table rebuilt every 3 controller updates)
+    run_dir = shared_maze_run(*EXTRA, "logger=none", "off_policy_correction=true", "correction_refresh=3")
     rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
     kept = [float(r["correction_kept_stored"]) for r in rows if r.get("correction_kept_stored")]
     # the warm-up's uniform subgoals rarely explain what the controller did: most are replaced
@@ -73,10 +78,10 @@ def test_off_policy_correction_relabels_the_critics_subgoals(tmp_path, capsys, s
     assert "correction_kept_stored" not in (plain / "metrics.csv").read_text().splitlines()[0]
 
 
-def test_csv_logger(tmp_path, capsys):
+def test_csv_logger(shared_maze_run):
     """TorchRL's CSVLogger gets every evaluation row: one ``step,value`` file per logged column, equal to
     ``metrics.csv`` at the same frames."""
-    run_dir = _train(tmp_path, capsys, "algo=hrl0", "demo=null", "logger=csv")
+    run_dir = shared_maze_run(*EXTRA, "algo=hrl0", "demo=null", CSV_RUN_LOGGER)
     rows = list(csv.DictReader((run_dir / "metrics.csv").read_text().splitlines()))
     scalars = {p.stem: p for p in (run_dir / "logs").rglob("scalars/*.csv")}
     assert {"eval_reward", "eval_success", "loss_controller", "loss_manager_critic"} <= set(scalars)

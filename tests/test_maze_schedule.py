@@ -15,6 +15,10 @@ from hrlfd.errors import HrlfdError
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = [*TINY_MAZE, "logger=none", "algo=hrac", "demo=null"]
+#: TINY's 20-step episodes in 4 × 20-step batches (TINY_MAZE's layout), and in HRAC's per-episode layout with an
+#: evaluation every 8 training episodes: runs shared by the schedule tests (``shared_maze_run``)
+BATCH_LAYOUT = ["logger=none", "algo=hrac", "demo=null", "max_steps=20"]
+EPISODE_LAYOUT = [*BATCH_LAYOUT, "ctrl_layout=episode", "eval_every_episodes=8"]
 #: rbrs with the reward-form, exact-distance reading over the demo states ahead of the agent
 REWARD_READING = ["algo=rbrs", "demo=maze_q4", "reach_form=reward", "reach_distance=bfs", "reach_demo=ahead"]
 
@@ -65,9 +69,8 @@ def test_the_default_recipe_is_the_combination_measured_on_the_held_out_seeds():
 
 
 @pytest.mark.parametrize("schedule", ["hrac", "td3"])
-def test_manager_actor_steps_every_iteration_under_hracs_schedule(tmp_path, schedule):
-    run_dir = tmp_path / schedule
-    assert main(["train", "maze", *TINY, f"man_actor_schedule={schedule}", f"run_dir={run_dir}"]) == 0
+def test_manager_actor_steps_every_iteration_under_hracs_schedule(shared_maze_run, schedule):
+    run_dir = shared_maze_run(*BATCH_LAYOUT, f"man_actor_schedule={schedule}")  # hrac: the batch layout's run
     state = _state(run_dir)
     n = state["n_man_updates"]
     assert n > 10
@@ -79,25 +82,19 @@ def test_manager_actor_steps_every_iteration_under_hracs_schedule(tmp_path, sche
     assert actor == (n if schedule == "hrac" else n // 2)
 
 
-def test_episode_layout_makes_one_controller_update_per_env_row(tmp_path):
-    common = [*TINY, "max_steps=20", "rollout_len=20"]
+def test_episode_layout_makes_one_controller_update_per_env_row(shared_maze_run):
     steps = {}
-    for layout in ("batch", "episode"):
-        run_dir = tmp_path / layout
-        assert main(["train", "maze", *common, f"ctrl_layout={layout}", f"run_dir={run_dir}"]) == 0
-        state = _state(run_dir)
+    for layout, overrides in (("batch", BATCH_LAYOUT), ("episode", EPISODE_LAYOUT)):
+        state = _state(shared_maze_run(*overrides))
         steps[layout] = (_adam_steps(state["optimizers"]["controller"]), state["n_man_updates"])
     assert steps["batch"][0] > 3
     assert steps["episode"][0] == 4 * steps["batch"][0]  # 4 envs: one update per env's episode
     assert steps["episode"][1] == steps["batch"][1]  # the same manager iterations
 
 
-def test_evaluation_every_n_training_episodes(tmp_path):
-    run_dir = tmp_path / "run"
+def test_evaluation_every_n_training_episodes(shared_maze_run):
     # 4 envs × 20-step episodes = 4 episodes per 80-frame batch: an evaluation every 2 batches of the main phase
-    extra = ["max_steps=20", "ctrl_layout=episode", "eval_every_episodes=8", f"run_dir={run_dir}"]
-    assert main(["train", "maze", *TINY, *extra]) == 0
-    frames = _frames(run_dir)
+    frames = _frames(shared_maze_run(*EPISODE_LAYOUT))
     assert frames[:4] == [960, 1120, 1280, 1440]
     assert frames[-1] == 2400
 

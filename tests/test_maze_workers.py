@@ -21,10 +21,27 @@ def _last_linear(net: nn.Module) -> nn.Linear:
     return [m for m in net.modules() if isinstance(m, nn.Linear)][-1]
 
 
+@pytest.fixture(scope="module")
+def ray_runtime():
+    """One local Ray for the module's Ray tests, started as :func:`~hrlfd.training.make_collector` starts it: a
+    ``RayCollector`` that finds Ray running neither starts nor stops it, so the tests share one start."""
+    import os
+
+    import ray
+    from torchrl.collectors.distributed.ray import DEFAULT_RAY_INIT_CONFIG
+
+    os.environ.setdefault("RAY_worker_niceness", "0")
+    ray.init(**{**DEFAULT_RAY_INIT_CONFIG, "include_dashboard": False})
+    yield
+    ray.shutdown()
+
+
 @pytest.mark.parametrize("backend", ["local", "ray"])
-def test_every_worker_runs_the_trainers_weights_and_mode(backend):
+def test_every_worker_runs_the_trainers_weights_and_mode(backend, request):
     """Local worker processes (MultiSyncCollector) and Ray's remote collectors (RayCollector) alike; the envs run
     ψ's exploration phase (random starts). The Ray collector then carries its actors into the main phase."""
+    if backend == "ray":
+        request.getfixturevalue("ray_runtime")
     cfg = parse_config(
         maze.Config,
         ["algo=hrac", "demo=null", "num_workers=2", "ctrl_layout=batch", "rollout_len=10", "hidden=16"],
@@ -82,13 +99,11 @@ def test_every_worker_runs_the_trainers_weights_and_mode(backend):
         close_collector(collector)
         schemes = getattr(collector, "_weight_sync_schemes", None) or {}
         assert all(getattr(s, "_is_shutdown", True) for s in schemes.values())  # none left to __del__ at exit
-        if backend == "ray":
-            import ray
-
-            ray.shutdown()
 
 
-def test_a_ray_run_starts_one_collector_and_carries_it_into_the_main_phase(tmp_path, monkeypatch):
+def test_a_ray_run_starts_one_collector_and_carries_it_into_the_main_phase(
+    tmp_path, monkeypatch, ray_runtime
+):
     """``collector=ray``: ψ's exploration phase builds the run's only collector; the main phase continues it."""
     import csv
 

@@ -374,11 +374,11 @@ def test_numerics_checks_name_the_term():
         check_params({"critic": net}, "frame 5")
 
 
-def test_resume_with_off_policy_correction_is_exact(tmp_path, capsys, monkeypatch):
+def test_resume_with_off_policy_correction_is_exact(tmp_path, capsys, monkeypatch, shared_maze_run):
     # refresh every 3 controller updates; the stop at 1520 falls 2 updates after a rebuild, so the resumed run
     # needs the checkpointed table (one rebuilt from the resumed controller would differ)
     extra = ("off_policy_correction=true", "correction_refresh=3")
-    assert train(tmp_path / "ref", *extra) == 0
+    ref = shared_maze_run(*EXTRA, *extra)  # test_cli's correction run
     run_dir = tmp_path / "run"
     with monkeypatch.context() as m:
         stop_maze_at(m, 1520)
@@ -394,4 +394,4 @@ def test_resume_with_off_policy_correction_is_exact(tmp_path, capsys, monkeypatc
     saved = state["correction"]
     assert saved["updates"] == 5 and not torch.equal(saved["table"], rebuilt.table)
     assert main(["train", "--resume", str(run_dir)]) == 0
-    assert rows(run_dir) == rows(tmp_path / "ref")
+    assert rows(run_dir) == rows(ref)

@@ -16,8 +16,10 @@ from conftest import TINY_MAZE
 
 from hrlfd.run.lock import RunLock, _pid_alive
 
-#: 2,400 frames, evaluations every 800; the sweep's trials name their own algo
-RUN = [o for o in TINY_MAZE if not o.startswith(("progress=", "algo="))]
+#: 2,400 frames, evaluations every 800, a checkpoint every 400: test_cli's ``hrac`` run, whose seed 0 is shared
+#: (the sweep's trials name their own algo and progress)
+EXTRA = ["algo=hrac", "demo=null", "man_buffer=100", "checkpoint_every=400", "logger=none"]
+RUN = [*(o for o in TINY_MAZE if not o.startswith(("progress=", "algo="))), *EXTRA]
 
 
 def rows(path: Path) -> list[dict[str, str]]:
@@ -44,11 +46,9 @@ def _training_pid(run_dir: Path) -> int:
     return pid
 
 
-def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path):
-    from hrlfd.cli import main
-
+def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path, shared_maze_run):
     sweep = tmp_path / "sw"
-    grid = ["seed=0,1", "algo=hrac", *RUN, "logger=csv", "checkpoint_every=800"]
+    grid = ["seed=0,1", *RUN]
     proc = _sweep("maze", *grid, "max_concurrent=1", "--dir", str(sweep))
     first, second = sweep / "runs" / "s0", sweep / "runs" / "s1"
     deadline = time.monotonic() + 600
@@ -88,9 +88,7 @@ def test_killed_sweep_resumes_without_rerunning_and_matches_plain_runs(tmp_path)
     assert log.count(" fresh: ") == 1 and log.count(" resume: ") == 1
     assert "interrupted: SIGTERM" in log  # its server's death stopped it, after a checkpoint where it stood
     for seed, run in ((0, first), (1, second)):
-        plain = tmp_path / f"plain-s{seed}"
-        args = [f"seed={seed}", "algo=hrac", *RUN, "logger=csv", "checkpoint_every=800"]
-        assert main(["train", "maze", *args, "progress=false", f"run_dir={plain}"]) == 0
+        plain = shared_maze_run(*EXTRA, f"seed={seed}")  # `hrlfd train maze`, TINY_MAZE's progress=false
         assert rows(run / "metrics.csv") == rows(plain / "metrics.csv")
     assert "| maze | 2 of 2 (0–1) |" in out  # the report printed at the end
 
