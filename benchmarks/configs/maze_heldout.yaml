@@ -31,6 +31,12 @@ rbrs_forger: [algo=forger, demo=maze_q4, eta_adjacency=20, eta_reachability=20, 
 #   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS=rbrs_forger_lead5 PUBLISHED=docs/results/maze_forger_heldout \
 #     bash benchmarks/heldout_queue.sh WORKTREE OUT
 rbrs_forger_lead5: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0]
+# the same with half the controller's learning rate (ctrl_lr=5e-5 against HRAC's 1e-4; rbrs_forger_lead5_lr5e5 of
+# maze_screen.yaml): on the tuning seeds 0-4 it fell below 5.0 after first reaching 5.5 in fewer evaluations
+# (docs/results/maze_screen/lr_table_300k.md); its check on the same held-out seeds:
+#   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS=rbrs_forger_lead5_lr5e5 PUBLISHED=docs/results/maze_forger_heldout \
+#     bash benchmarks/heldout_queue.sh WORKTREE OUT
+rbrs_forger_lead5_lr5e5: [algo=rbrs_forger, demo=maze_q4, reach_form=actor, reach_demo=ahead, reach_window=200, reach_lead=5, m=3, reach_distance=bfs, reach_until_frames=300000, forger_pretrain_updates=1000, forger_decay_episodes=50, forger_min_demo_share=0.0, forger_bc=1.0, ctrl_lr=5.0e-5]
 # the same (the default recipe) from the quality-3 and quality-5 demos, for the issue's robustness target (median
 # frames to 5.5 <= 0.75 x hrac's on the same seeds); 300k frames decide it, as hrac's median there is 370k:
 #   SEEDS="15 16 17 18 19 20 21 22 23 24" CONFIGS="rbrs_forger_lead5_q3 rbrs_forger_lead5_q5" FRAMES=300000 \
