@@ -49,13 +49,13 @@ def stopped(shared_maze_run) -> Path:
     return shared_maze_run(*EXTRA, "logger=wandb", stop_at=1200)
 
 
-def test_same_seed_same_metrics_bit_for_bit(tmp_path, reference):
+def test_same_seed_same_metrics_bit_for_bit(tmp_path, reference, shared_maze_run):
     """The reference's seed again, with no checkpoint (the reference saves one every 400 frames), logs the same
     metrics bit for bit: a run is deterministic and its checkpoints do not perturb it. Another seed differs."""
     assert train(tmp_path / "again", "checkpoint_every=0") == 0
     assert rows(tmp_path / "again") == rows(reference)
-    assert train(tmp_path / "other", "seed=1") == 0
-    assert rows(tmp_path / "other") != rows(reference)  # the comparison can fail
+    other = shared_maze_run(*EXTRA, "seed=1")  # test_sweep_ray's plain seed 1
+    assert rows(other) != rows(reference)  # the comparison can fail
 
 
 def test_a_finished_run_is_extended_with_frames(tmp_path, capsys, reference):

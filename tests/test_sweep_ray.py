@@ -16,9 +16,9 @@ from conftest import TINY_MAZE
 
 from hrlfd.run.lock import RunLock, _pid_alive
 
-#: 2,400 frames, evaluations every 800, a checkpoint every 400: test_cli's ``hrac`` run, whose seed 0 is shared
-#: (the sweep's trials name their own algo and progress)
-EXTRA = ["algo=hrac", "demo=null", "man_buffer=100", "checkpoint_every=400", "logger=none"]
+#: 2,400 frames, evaluations every 800, a checkpoint every 400: test_resume's runs, whose seeds 0 (its reference)
+#: and 1 are shared (the sweep's trials name their own algo and progress)
+EXTRA = ["man_buffer=100", "checkpoint_every=400", "logger=none", "algo=rbrs"]
 RUN = [*(o for o in TINY_MAZE if not o.startswith(("progress=", "algo="))), *EXTRA]
 
 
