@@ -21,6 +21,17 @@ BATCH_LAYOUT = ["logger=none", "algo=hrac", "demo=null", "max_steps=20"]
 EPISODE_LAYOUT = [*BATCH_LAYOUT, "ctrl_layout=episode", "eval_every_episodes=8"]
 #: rbrs with the reward-form, exact-distance reading over the demo states ahead of the agent
 REWARD_READING = ["algo=rbrs", "demo=maze_q4", "reach_form=reward", "reach_distance=bfs", "reach_demo=ahead"]
+#: that reading (m = 2) in HRAC's layout, 20-step episodes, an evaluation every 8 of them, a checkpoint every 400
+#: frames: the episode layout's resume test and the reward form's training test read its run
+EPISODE_READING = [
+    "logger=none",
+    *REWARD_READING,
+    "m=2",
+    "max_steps=20",
+    "ctrl_layout=episode",
+    "eval_every_episodes=8",
+    "checkpoint_every=400",
+]
 
 
 def _state(run_dir: Path) -> dict:
@@ -115,42 +126,31 @@ def test_bad_readings_are_one_line_errors(overrides, message):
         parse_config(maze.Config, ["demo=maze_q4", *overrides])
 
 
-def test_bfs_reward_reading_trains(tmp_path):
-    run_dir = tmp_path / "run"
-    extra = [*REWARD_READING, "m=3"]
-    argv = [*TINY_MAZE, "logger=csv", *extra, f"run_dir={run_dir}"]
-    assert main(["train", "maze", *argv]) == 0
+def test_bfs_reward_reading_trains(shared_maze_run):
+    # the uninterrupted run the episode layout's resume is held to
+    run_dir = shared_maze_run(*EPISODE_READING)
     with open(run_dir / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     hinge = [float(r["reachability_hinge"]) for r in rows if r.get("reachability_hinge")]
     assert hinge and max(hinge) > 0  # the reward form logs its penalty from the critic's step
 
 
-def test_the_episode_layout_resumes_as_if_never_stopped(tmp_path, capsys, monkeypatch):
+def test_the_episode_layout_resumes_as_if_never_stopped(tmp_path, capsys, monkeypatch, shared_maze_run):
     """HRAC's layout (the default) with 20-step episodes, HRAC's evaluation cadence and the reward-form reading:
     stopped in the main phase by a signal and resumed, the run's rows equal an uninterrupted run's."""
-    extra = [
-        *TINY,
-        *REWARD_READING,
-        "m=2",
-        "max_steps=20",
-        "ctrl_layout=episode",
-        "eval_every_episodes=8",
-        "checkpoint_every=400",
-    ]
 
     def rows(run_dir):
         with open(run_dir / "metrics.csv", newline="") as f:
             return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
 
-    assert main(["train", "maze", *extra, f"run_dir={tmp_path / 'ref'}"]) == 0
+    ref = shared_maze_run(*EPISODE_READING)
     with monkeypatch.context() as m:
         stop_run_at(m, maze.HRLDiscreteRecipe, 1520)
-        assert main(["train", "maze", *extra, f"run_dir={tmp_path / 'run'}"]) == 130
+        assert main(["train", "maze", *TINY_MAZE, *EPISODE_READING, f"run_dir={tmp_path / 'run'}"]) == 130
     capsys.readouterr()
     assert main(["train", "--resume", str(tmp_path / "run")]) == 0
-    assert rows(tmp_path / "run") == rows(tmp_path / "ref")
-    assert len(rows(tmp_path / "ref")) >= 5
+    assert rows(tmp_path / "run") == rows(ref)
+    assert len(rows(ref)) >= 5
 
 
 def test_reach_until_frames_drops_the_reachability_weight_from_that_frame_on(tmp_path, monkeypatch):
