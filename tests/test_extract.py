@@ -4,8 +4,8 @@ import dataclasses
 
 import pytest
 import torch
-from conftest import TINY_MAZE
 from tensordict.nn import TensorDictModule
+from test_cli import EXTRA as CLI_EXTRA
 
 import hrlfd.evaluate
 from hrlfd.cli import main
@@ -96,12 +96,9 @@ def test_no_successful_episode_is_a_clear_error():
     assert returns[order].tolist() == sorted(returns.tolist(), reverse=True)
 
 
-def test_cli_extracts_from_a_run(tmp_path, capsys, monkeypatch):
-    run_dir = tmp_path / "run"
-    assert (
-        main(["train", "maze", *TINY_MAZE, "algo=hrac", "demo=null", "logger=none", f"run_dir={run_dir}"])
-        == 0
-    )
+def test_cli_extracts_from_a_run(tmp_path, capsys, monkeypatch, shared_maze_run):
+    # test_cli's hrac run (read-only: what is extracted is written beside it)
+    run_dir = shared_maze_run(*CLI_EXTRA, "algo=hrac", "demo=null", "logger=none")
     td, info = rollout_run(maze, run_dir, episodes=3)  # the run's own agent, from its checkpoint
     assert td.shape == (3, 200) and info.env_id == MAZE_ENV_ID and info.source == str(run_dir)
     torch.rand(5)  # whatever the global RNG did in between, the same seed gives the same episodes
