@@ -14,9 +14,8 @@ from hrlfd.config import parse_config
 from hrlfd.errors import HrlfdError
 
 ROOT = Path(__file__).resolve().parent.parent
-TINY = [*TINY_MAZE, "logger=none", "algo=hrac", "demo=null"]
-#: TINY's 20-step episodes in 4 × 20-step batches (TINY_MAZE's layout), and in HRAC's per-episode layout with an
-#: evaluation every 8 training episodes: runs shared by the schedule tests (``shared_maze_run``)
+#: ``hrac`` without a demo on TINY_MAZE with 20-step episodes, in its 4 × 20-step batches, and in HRAC's per-episode
+#: layout with an evaluation every 8 training episodes: runs shared by the schedule tests (``shared_maze_run``)
 BATCH_LAYOUT = ["logger=none", "algo=hrac", "demo=null", "max_steps=20"]
 EPISODE_LAYOUT = [*BATCH_LAYOUT, "ctrl_layout=episode", "eval_every_episodes=8"]
 #: rbrs with the reward-form, exact-distance reading over the demo states ahead of the agent
