@@ -25,13 +25,11 @@ def _last_linear(net: nn.Module) -> nn.Linear:
 def ray_runtime():
     """One local Ray for the module's Ray tests, started as :func:`~hrlfd.training.make_collector` starts it: a
     ``RayCollector`` that finds Ray running neither starts nor stops it, so the tests share one start."""
-    import os
-
     import ray
-    from torchrl.collectors.distributed.ray import DEFAULT_RAY_INIT_CONFIG
 
-    os.environ.setdefault("RAY_worker_niceness", "0")
-    ray.init(**{**DEFAULT_RAY_INIT_CONFIG, "include_dashboard": False})
+    from hrlfd.training import ray_init_config
+
+    ray.init(**ray_init_config())
     yield
     ray.shutdown()
 

@@ -51,6 +51,18 @@ def adam(params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
     return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
 
 
+def ray_init_config(address: str | None = None) -> dict:
+    """The ``ray.init`` keywords of a Ray collector's runtime (TorchRL's ``DEFAULT_RAY_INIT_CONFIG`` without the
+    dashboard, at ``address`` or local); sets ``RAY_worker_niceness=0`` unless set, as Ray's default 15 starves the
+    envs under load."""
+    import os
+
+    from torchrl.collectors.distributed.ray import DEFAULT_RAY_INIT_CONFIG
+
+    os.environ.setdefault("RAY_worker_niceness", "0")
+    return {**DEFAULT_RAY_INIT_CONFIG, "address": address, "include_dashboard": False}
+
+
 def make_collector(
     env_fn: Callable[[], EnvBase],
     policy,
@@ -77,12 +89,7 @@ def make_collector(
     from torchrl.collectors import Collector, MultiSyncCollector
 
     if backend == "ray":
-        import os
-
         from torchrl.collectors.distributed import RayCollector
-        from torchrl.collectors.distributed.ray import DEFAULT_RAY_INIT_CONFIG
-
-        os.environ.setdefault("RAY_worker_niceness", "0")  # Ray's default 15 starves the envs under load
 
         collector = RayCollector(
             [env_fn] * num_workers,
@@ -93,7 +100,7 @@ def make_collector(
             collector_class=Collector,
             collector_kwargs=[{"auto_register_policy_transforms": False} for _ in range(num_workers)],
             remote_configs={"num_cpus": 1},
-            ray_init_config={**DEFAULT_RAY_INIT_CONFIG, "address": ray_address, "include_dashboard": False},
+            ray_init_config=ray_init_config(ray_address),
             **device_kwargs,
         )
         collector.set_seed(seed)
